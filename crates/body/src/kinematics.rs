@@ -1,0 +1,141 @@
+//! Forward kinematics and Jacobians.
+//!
+//! `(q) => (x_gb for every frame, S for every axis)`: one pass from the root.
+//! ```text
+//! x_g,n = x_g,parent · offset_n · A_n(a_n)
+//! S_n   = (u, p × u) for rotation, (0, u) for translation, in G at its origin
+//! ```
+
+use crate::error::BodyError;
+use crate::skeleton::{AxisMotion, LandmarkIndex, SegmentIndex, Skeleton};
+use digitus_math::spatial::Motion;
+use digitus_math::{DMat, Iso3, Real, Unit3, Vec3};
+use nalgebra::{Translation3, UnitQuaternion};
+
+/// World poses of a skeleton at one posture.
+#[derive(Clone, Debug)]
+pub struct Poses {
+    /// The posture, couplers applied [rad|m].
+    pub(crate) q: Vec<Real>,
+    /// World pose of every node.
+    pub(crate) nodes: Vec<Iso3>,
+    /// World motion subspace of every axis.
+    pub(crate) subspace: Vec<Motion>,
+    /// (a, ∂a/∂q, ∂²a/∂q², independent coordinate) of every axis.
+    pub(crate) axis: Vec<(Real, Real, Real, usize)>,
+}
+
+impl Poses {
+    /// The posture these poses belong to (dependent coordinates filled in).
+    pub fn q(&self) -> &[Real] {
+        &self.q
+    }
+}
+
+impl Skeleton {
+    /// Forward kinematics at posture `q` (one value per coordinate, rad or m;
+    /// dependent coordinates are recomputed from their couplers).
+    pub fn poses(&self, q: &[Real]) -> Result<Poses, BodyError> {
+        self.check_input("q", q)?;
+        let mut q = q.to_vec();
+        self.apply_couplers(&mut q);
+        let axis = self.axis_values(&q);
+        let mut nodes: Vec<Iso3> = Vec::with_capacity(self.nodes.len());
+        let mut subspace = vec![Motion::zero(); self.axes.len()];
+        for node in &self.nodes {
+            let before = match node.parent {
+                Some(p) => nodes[p] * node.offset,
+                None => node.offset,
+            };
+            let pose = match node.axis {
+                None => before,
+                Some(k) => {
+                    let ax = &self.axes[k];
+                    let a = axis[k].0;
+                    let u_g = before.rotation * ax.direction;
+                    let p_g = before.translation.vector;
+                    match ax.motion {
+                        AxisMotion::Rotation => {
+                            subspace[k] = Motion::revolute(u_g, p_g);
+                            let r = UnitQuaternion::from_axis_angle(&Unit3::new_unchecked(ax.direction), a);
+                            before * Iso3::from_parts(Translation3::identity(), r)
+                        }
+                        AxisMotion::Translation => {
+                            subspace[k] = Motion::prismatic(u_g);
+                            before * Iso3::from_parts(Translation3::from(ax.direction * a), UnitQuaternion::identity())
+                        }
+                    }
+                }
+            };
+            nodes.push(pose);
+        }
+        Ok(Poses { q, nodes, subspace, axis })
+    }
+
+    /// World pose of a segment frame, x_gb.
+    pub fn segment_pose(&self, poses: &Poses, s: SegmentIndex) -> Iso3 {
+        poses.nodes[self.segment_node[s.0]]
+    }
+
+    /// World position of a landmark [m].
+    pub fn landmark_position(&self, poses: &Poses, l: LandmarkIndex) -> Vec3 {
+        let s = self.landmark_segment(l);
+        self.segment_pose(poses, s) * nalgebra::Point3::from(self.landmarks()[l.0].position)
+            .coords
+    }
+
+    /// World position of a point given in a segment frame [m].
+    pub fn point_position(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> Vec3 {
+        (self.segment_pose(poses, s) * nalgebra::Point3::from(*p_b)).coords
+    }
+
+    /// World centre of mass of a segment [m].
+    pub fn segment_com(&self, poses: &Poses, s: SegmentIndex) -> Vec3 {
+        self.point_position(poses, s, &self.mass_properties(s).com)
+    }
+
+    /// Axes on the path from the root to segment `s`.
+    pub(crate) fn ancestor_axes(&self, s: SegmentIndex) -> Vec<usize> {
+        let mut out = Vec::new();
+        let mut n = Some(self.segment_node[s.0]);
+        while let Some(i) = n {
+            if let Some(k) = self.nodes[i].axis {
+                out.push(k);
+            }
+            n = self.nodes[i].parent;
+        }
+        out
+    }
+
+    /// Spatial Jacobian of segment `s` (6 × n_coordinates): rows 0-2 map q̇ to
+    /// the angular velocity ω [rad/s], rows 3-5 to the velocity of the body
+    /// point at the world origin, v_O [m/s], both in G. Columns of dependent
+    /// coordinates are zero (their motion is folded into the independent one).
+    pub fn spatial_jacobian(&self, poses: &Poses, s: SegmentIndex) -> DMat {
+        let mut j = DMat::zeros(6, self.n_coordinates());
+        for k in self.ancestor_axes(s) {
+            let (_, da, _, c) = poses.axis[k];
+            let sk = poses.subspace[k].scale(da);
+            for r in 0..3 {
+                j[(r, c)] += sk.angular[r];
+                j[(r + 3, c)] += sk.linear[r];
+            }
+        }
+        j
+    }
+
+    /// Jacobian of a point fixed on segment `s` (3 × n_coordinates):
+    /// ṗ_g = J q̇, p given in the segment frame [m].
+    pub fn point_jacobian(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> DMat {
+        let p = self.point_position(poses, s, p_b);
+        let mut j = DMat::zeros(3, self.n_coordinates());
+        for k in self.ancestor_axes(s) {
+            let (_, da, _, c) = poses.axis[k];
+            let v = poses.subspace[k].point_velocity(&p) * da;
+            for r in 0..3 {
+                j[(r, c)] += v[r];
+            }
+        }
+        j
+    }
+}

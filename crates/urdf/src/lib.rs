@@ -1,0 +1,1 @@
+//! URDF import and export (in progress).
