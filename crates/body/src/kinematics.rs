@@ -79,9 +79,7 @@ impl Skeleton {
 
     /// World position of a landmark [m].
     pub fn landmark_position(&self, poses: &Poses, l: LandmarkIndex) -> Vec3 {
-        let s = self.landmark_segment(l);
-        self.segment_pose(poses, s) * nalgebra::Point3::from(self.landmarks()[l.0].position)
-            .coords
+        self.point_position(poses, self.landmark_segment(l), &self.landmarks()[l.0].position)
     }
 
     /// World position of a point given in a segment frame [m].

@@ -75,8 +75,8 @@ impl Function {
         }
     }
 
-    /// The function of `s·x` scaled by `k`: y' = k·f(x) (used when a
-    /// translation axis is scaled with its segment).
+    /// The function scaled by `k`: y = k·f(x) (used when a translation axis
+    /// is stretched with its segment).
     pub fn scaled(&self, k: Real) -> Self {
         match self {
             Function::Linear { slope, intercept } => {

@@ -59,17 +59,15 @@ pub fn rotation_xyz(angles: [Real; 3]) -> Rot3 {
 /// Inverse of [`rotation_xyz`]: body-fixed X-Y-Z Euler angles (rad) of `r`.
 pub fn xyz_angles(r: &Rot3) -> [Real; 3] {
     let m = r.matrix();
-    // R = Rx(a) Ry(b) Rz(c): m02 = sin b, m12 = -sin a cos b, m22 = cos a cos b,
-    // m01 = -cos b sin c, m00 = cos b cos c.
-    let b = m[(0, 2)].clamp(-1.0, 1.0).asin();
-    if m[(0, 2)].abs() < 1.0 - 1e-12 {
-        let a = (-m[(1, 2)]).atan2(m[(2, 2)]);
-        let c = (-m[(0, 1)]).atan2(m[(0, 0)]);
-        [a, b, c]
+    // R = Rx(a) Ry(b) Rz(c): m02 = sin b, (m12, m22) = cos b (−sin a, cos a),
+    // (m01, m00) = cos b (−sin c, cos c); atan2 keeps full precision near b = ±90°
+    let cb = m[(1, 2)].hypot(m[(2, 2)]);
+    let b = m[(0, 2)].atan2(cb);
+    if cb > 1e-12 {
+        [(-m[(1, 2)]).atan2(m[(2, 2)]), b, (-m[(0, 1)]).atan2(m[(0, 0)])]
     } else {
-        // gimbal lock: put all of the remaining rotation into a
-        let a = m[(2, 1)].atan2(m[(1, 1)]);
-        [a, b, 0.0]
+        // gimbal lock: only a ± c is defined; put it all into a
+        [m[(2, 1)].atan2(m[(1, 1)]), b, 0.0]
     }
 }
 
@@ -80,7 +78,7 @@ mod tests {
     #[test]
     fn xyz_angles_invert_rotation_xyz() {
         for a in [-2.0, -0.3, 0.0, 0.7, 2.5] {
-            for b in [-1.2, 0.0, 0.4, 1.5] {
+            for b in [-1.2, 0.0, 0.4, 1.5, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
                 for c in [-3.0, 0.1, 1.0] {
                     let r = rotation_xyz([a, b, c]);
                     let back = rotation_xyz(xyz_angles(&r));

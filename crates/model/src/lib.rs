@@ -1,1 +1,29 @@
-//! model
+//! The digitus model: a skeleton plus switchable physical mechanisms, the
+//! embedded default hand, subject scaling, and the native TOML model file.
+//!
+//! ```text
+//! Model (skeleton spec + mechanisms + reference subject)
+//!   --compile-->  CompiledModel (Skeleton, gravity, passive joint forces)
+//!   --scale-->    Model for another hand length and breadth
+//!   <--file-->    TOML (docs/model-format.md)
+//! ```
+//! Every mechanism (gravity, joint viscoelasticity, coordinate couplings
+//! such as the DIP-PIP finger rhythm) is a named entry that can be switched
+//! on or off without touching the rest of the model.
+//!
+//! Does not: integrate motions or fit data (later crates do).
+#![warn(missing_docs)]
+
+mod error;
+pub mod file;
+
+pub mod hand;
+mod mechanism;
+mod model;
+mod scale;
+
+pub use error::ModelError;
+pub use mechanism::{ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind, STANDARD_GRAVITY};
+pub use model::{CompiledModel, Model};
+pub use scale::{Subject, scale_model};
+

@@ -1,0 +1,195 @@
+//! A model (skeleton + mechanisms + reference subject) and its compiled form.
+
+use crate::error::{Location, ModelError};
+use crate::mechanism::{Mechanism, MechanismKind};
+use crate::scale::Subject;
+use digitus_body::{BodyError, CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
+use digitus_math::{Real, Vec3};
+
+/// A model as written in a file: names and plain values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    /// Model name.
+    pub name: String,
+    /// The hand size the geometry describes (needed to scale the model).
+    pub subject: Option<Subject>,
+    /// Segments, joints, coordinates and landmarks. Couplers come from
+    /// enabled `coordinate_coupling` mechanisms, not from here.
+    pub skeleton: SkeletonSpec,
+    /// Switchable mechanisms.
+    pub mechanisms: Vec<Mechanism>,
+}
+
+/// One compiled spring-damper.
+#[derive(Clone, Debug)]
+struct CompiledSpring {
+    coordinate: CoordinateIndex,
+    stiffness: Real,
+    damping: Real,
+    rest: Real,
+}
+
+/// A model ready for computation.
+#[derive(Clone, Debug)]
+pub struct CompiledModel {
+    /// The tree with the enabled couplers.
+    pub skeleton: Skeleton,
+    /// Gravity in the forearm frame [m/s²]; zero when gravity is off.
+    pub gravity: Vec3,
+    springs: Vec<CompiledSpring>,
+}
+
+impl Model {
+    /// A mechanism by name.
+    pub fn mechanism(&self, name: &str) -> Option<&Mechanism> {
+        self.mechanisms.iter().find(|m| m.name == name)
+    }
+
+    /// Switch a mechanism on or off; errors list the known names.
+    pub fn set_enabled(&mut self, name: &str, enabled: bool) -> Result<(), ModelError> {
+        let known: Vec<String> = self.mechanisms.iter().map(|m| m.name.clone()).collect();
+        let m = self.mechanisms.iter_mut().find(|m| m.name == name).ok_or_else(|| ModelError::Mechanism {
+            location: Location::default(),
+            mechanism: name.to_string(),
+            message: format!("no such mechanism; the model has: {}", known.join(", ")),
+        })?;
+        m.enabled = enabled;
+        Ok(())
+    }
+
+    /// The skeleton spec with the couplers of enabled coupling mechanisms.
+    pub fn skeleton_spec(&self) -> SkeletonSpec {
+        let mut spec = self.skeleton.clone();
+        spec.couplers = self
+            .mechanisms
+            .iter()
+            .filter(|m| m.enabled)
+            .filter_map(|m| match &m.kind {
+                MechanismKind::CoordinateCoupling(c) => Some(c.clone()),
+                _ => None,
+            })
+            .flatten()
+            .collect();
+        spec
+    }
+
+    /// Validate and compile.
+    pub fn compile(&self) -> Result<CompiledModel, ModelError> {
+        self.check_mechanisms()?;
+        let skeleton = Skeleton::new(self.skeleton_spec())
+            .map_err(|source| ModelError::Skeleton { location: Location::default(), source })?;
+        let mut gravity = Vec3::zeros();
+        let mut springs = Vec::new();
+        for m in self.mechanisms.iter().filter(|m| m.enabled) {
+            match &m.kind {
+                MechanismKind::Gravity(g) => gravity += g.vector(),
+                MechanismKind::JointViscoelastic(list) => {
+                    for s in list {
+                        let coordinate = skeleton.coordinate(&s.coordinate).ok_or_else(|| {
+                            mechanism_error(&m.name, format!("unknown coordinate '{}'", s.coordinate))
+                        })?;
+                        springs.push(CompiledSpring { coordinate, stiffness: s.stiffness, damping: s.damping, rest: s.rest });
+                    }
+                }
+                MechanismKind::CoordinateCoupling(_) => {}
+            }
+        }
+        Ok(CompiledModel { skeleton, gravity, springs })
+    }
+
+    /// Names unique, parameters finite and physical, references resolvable
+    /// (couplers are checked by the skeleton).
+    fn check_mechanisms(&self) -> Result<(), ModelError> {
+        for (i, m) in self.mechanisms.iter().enumerate() {
+            if self.mechanisms[..i].iter().any(|o| o.name == m.name) {
+                return Err(mechanism_error(&m.name, "duplicate mechanism name".into()));
+            }
+            match &m.kind {
+                MechanismKind::Gravity(g) => {
+                    if !g.vector().iter().all(|x| x.is_finite()) {
+                        return Err(mechanism_error(&m.name, "gravity must be finite".into()));
+                    }
+                }
+                MechanismKind::JointViscoelastic(list) => {
+                    for s in list {
+                        if !self.skeleton.coordinates.iter().any(|c| c.name == s.coordinate) {
+                            return Err(mechanism_error(&m.name, format!("unknown coordinate '{}'", s.coordinate)));
+                        }
+                        if !(s.stiffness.is_finite() && s.stiffness >= 0.0 && s.damping.is_finite() && s.damping >= 0.0 && s.rest.is_finite()) {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!("coordinate '{}': stiffness and damping must be finite and >= 0", s.coordinate),
+                            ));
+                        }
+                    }
+                }
+                MechanismKind::CoordinateCoupling(_) => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+fn mechanism_error(name: &str, message: String) -> ModelError {
+    ModelError::Mechanism { location: Location::default(), mechanism: name.to_string(), message }
+}
+
+impl CompiledModel {
+    /// Generalised forces of the passive joint springs and dampers,
+    /// τ = −k (q − q₀) − β q̇ [N·m], per coordinate.
+    pub fn passive_forces(&self, q: &[Real], qdot: &[Real]) -> Vec<Real> {
+        let mut tau = vec![0.0; self.skeleton.n_coordinates()];
+        for s in &self.springs {
+            let c = s.coordinate.index();
+            tau[c] -= s.stiffness * (q[c] - s.rest) + s.damping * qdot[c];
+        }
+        tau
+    }
+
+    /// Forward dynamics with gravity and passive joint forces plus the
+    /// applied generalised forces `tau`.
+    pub fn accelerations(&self, q: &[Real], qdot: &[Real], tau: &[Real]) -> Result<Vec<Real>, BodyError> {
+        let passive = self.passive_forces(q, qdot);
+        let total: Vec<Real> = tau.iter().zip(&passive).map(|(a, b)| a + b).collect();
+        Ok(self.skeleton.forward_dynamics(q, qdot, &total, &self.gravity)?.qddot)
+    }
+
+    /// Segment index by name, with an error listing the known names.
+    pub fn segment(&self, name: &str) -> Result<SegmentIndex, String> {
+        self.skeleton.segment(name).ok_or_else(|| {
+            let names: Vec<&str> = self.skeleton.segments().iter().map(|s| s.name.as_str()).collect();
+            format!("unknown segment '{name}'{}", suggestion(name, &names))
+        })
+    }
+
+    /// Coordinate index by name, with an error naming the closest match.
+    pub fn coordinate(&self, name: &str) -> Result<CoordinateIndex, String> {
+        self.skeleton.coordinate(name).ok_or_else(|| {
+            let names: Vec<&str> = self.skeleton.coordinates().iter().map(|c| c.name.as_str()).collect();
+            format!("unknown coordinate '{name}'{}", suggestion(name, &names))
+        })
+    }
+}
+
+/// ", did you mean 'x'?" for the closest known name (edit distance ≤ 3).
+pub fn suggestion(name: &str, known: &[&str]) -> String {
+    let best = known.iter().map(|k| (edit_distance(name, k), *k)).min();
+    match best {
+        Some((d, k)) if d <= 3 => format!(", did you mean '{k}'?"),
+        _ => String::new(),
+    }
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
