@@ -1,0 +1,90 @@
+//! Command-line arguments (clap).
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// digitus: a musculoskeletal model of the human hand.
+///
+/// Every command works on the embedded default hand unless --model names a
+/// model file (.toml: digitus format; .urdf: URDF skeleton). Lengths are in
+/// metres in files and JSON, angles in degrees on the command line.
+#[derive(Parser, Debug)]
+#[command(name = "digitus", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Options shared by commands that read a model.
+#[derive(Args, Debug, Clone)]
+pub struct ModelArg {
+    /// Model file (.toml or .urdf); the embedded default hand if omitted.
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+}
+
+/// The commands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Scale a model to a subject's hand length and breadth.
+    ///
+    /// Segment lengths follow the hand length (seed 003 Table 1 shares),
+    /// widths and off-axis offsets the hand breadth; masses and inertias are
+    /// recomputed.
+    Scale {
+        /// Hand length: distal wrist crease to middle fingertip [mm] (100-300).
+        #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+        hand_length: f64,
+        /// Hand breadth across MCP 2-5 [mm] (50-150).
+        #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+        hand_breadth: f64,
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Write the scaled model here (digitus TOML).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Positions of every segment frame and fingertip at a posture, in the
+    /// forearm frame [m].
+    Kinematics {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Set a coordinate: NAME=DEGREES (metres for translational
+        /// coordinates); repeatable. Others stay at their defaults.
+        #[arg(long = "set", value_name = "COORD=DEG")]
+        set: Vec<String>,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the model's skeleton as URDF (segments, joints, masses,
+    /// inertias, axes, limits).
+    ExportUrdf {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The URDF file to write.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+        /// Print a summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Read a URDF skeleton and write it as a digitus model file.
+    ImportUrdf {
+        /// The URDF file to read.
+        file: PathBuf,
+        /// Write the digitus model here (TOML); without it, print a summary.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Print a summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}

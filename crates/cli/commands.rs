@@ -1,0 +1,225 @@
+//! The commands: each takes parsed arguments and returns a [`Report`].
+
+use crate::Report;
+use crate::args::Command;
+use crate::load;
+use anyhow::{Context, Result, bail};
+use digitus_body::{AxisMotion, LandmarkIndex, MassSpec, SegmentIndex, Skeleton};
+use digitus_model::{CompiledModel, Model, Subject, hand, scale_model};
+use serde_json::{Map, Value, json};
+use std::fmt::Write as _;
+
+/// Run one command.
+pub fn run(command: &Command) -> Result<Report> {
+    match command {
+        Command::Scale { hand_length, hand_breadth, model, out, json: _ } => {
+            let base = load::model(model.model.as_deref())?;
+            let subject = Subject::new(hand_length * 1e-3, hand_breadth * 1e-3)?;
+            let scaled = scale_model(&base, subject)?;
+            let compiled = scaled.compile()?;
+            let mut messages = Vec::new();
+            if let Some(out) = out {
+                digitus_model::file::write(&scaled, out)?;
+                messages.push(format!("wrote {}", out.display()));
+            }
+            Ok(scale_report(&compiled, subject, messages))
+        }
+        Command::Kinematics { model, set, json: _ } => {
+            let model = load::model(model.model.as_deref())?;
+            let compiled = model.compile()?;
+            let q = posture(&compiled, set)?;
+            kinematics_report(&compiled, &q)
+        }
+        Command::ExportUrdf { model, out, json: _ } => {
+            let m = load::model(model.model.as_deref())?;
+            m.compile()?;
+            let text = digitus_urdf::to_urdf(&m.skeleton_spec(), &m.name)?;
+            digitus_model::file::write_atomic(out, text.as_bytes())?;
+            let n_joints = text.matches("<joint ").count();
+            let n_links = text.matches("<link ").count();
+            Ok(Report {
+                text: String::new(),
+                json: json!({"written": out, "links": n_links, "joints": n_joints}),
+                messages: vec![format!("wrote {} ({n_links} links, {n_joints} joints)", out.display())],
+            })
+        }
+        Command::ImportUrdf { file, out, json: _ } => {
+            let m = load::from_urdf(file)?;
+            let c = m.compile()?;
+            let mut messages = vec![
+                "URDF holds no subject size, landmarks or mechanisms: the model gets pronated gravity; add [subject] to scale it"
+                    .to_string(),
+            ];
+            if let Some(out) = out {
+                digitus_model::file::write(&m, out)?;
+                messages.push(format!("wrote {}", out.display()));
+            }
+            let s = &c.skeleton;
+            let text = format!(
+                "{}: {} segments, {} coordinates, total mass {:.1} g\n",
+                file.display(),
+                s.segments().len(),
+                s.n_coordinates(),
+                s.total_mass() * 1e3
+            );
+            Ok(Report {
+                text,
+                json: json!({
+                    "segments": s.segments().iter().map(|x| x.name.clone()).collect::<Vec<_>>(),
+                    "coordinates": s.coordinates().iter().map(|x| x.name.clone()).collect::<Vec<_>>(),
+                    "total_mass_kg": s.total_mass(),
+                    "written": out,
+                }),
+                messages,
+            })
+        }
+    }
+}
+
+/// Length of a segment [m]: the length of its solid, else the distance to
+/// its single child joint or its single landmark; `None` if undefined or
+/// massless (the fixed forearm).
+fn segment_length(model: &CompiledModel, s: SegmentIndex) -> Option<f64> {
+    let sk = &model.skeleton;
+    let seg = &sk.segments()[s.index()];
+    match seg.mass {
+        MassSpec::Frustum { length, .. } | MassSpec::Cuboid { length, .. } => return Some(length),
+        MassSpec::None => return None,
+        MassSpec::Explicit(_) => {}
+    }
+    let children: Vec<_> = sk.spec().joints.iter().filter(|j| j.parent == seg.name).collect();
+    match children.as_slice() {
+        [j] => Some(j.frame_in_parent.translation.vector.norm()),
+        [] => {
+            let marks: Vec<_> = sk.landmarks().iter().filter(|l| l.segment == seg.name).collect();
+            match marks.as_slice() {
+                [l] => Some(l.position.norm()),
+                _ => None,
+            }
+        }
+        _ => None,
+    }
+}
+
+fn scale_report(model: &CompiledModel, subject: Subject, messages: Vec<String>) -> Report {
+    let sk = &model.skeleton;
+    let mut text = format!(
+        "subject: hand length {:.1} mm, hand breadth {:.1} mm; total mass {:.1} g\n{:<14} {:>11} {:>9}\n",
+        subject.hand_length * 1e3,
+        subject.hand_breadth * 1e3,
+        sk.total_mass() * 1e3,
+        "segment",
+        "length [mm]",
+        "mass [g]"
+    );
+    let mut segs = Vec::new();
+    for (i, seg) in sk.segments().iter().enumerate() {
+        let s = SegmentIndex(i);
+        let len = segment_length(model, s);
+        let mass = sk.mass_properties(s).mass;
+        let len_txt = len.map_or("-".to_string(), |l| format!("{:.1}", l * 1e3));
+        let _ = writeln!(text, "{:<14} {:>11} {:>9.2}", seg.name, len_txt, mass * 1e3);
+        segs.push(json!({"name": seg.name, "length_m": len, "mass_kg": mass}));
+    }
+    Report {
+        text,
+        json: json!({
+            "subject": {"hand_length_m": subject.hand_length, "hand_breadth_m": subject.hand_breadth},
+            "total_mass_kg": sk.total_mass(),
+            "segments": segs,
+        }),
+        messages,
+    }
+}
+
+/// The posture from `--set NAME=VALUE` on top of the defaults; values in
+/// degrees (metres for translational coordinates), checked against ranges.
+pub fn posture(model: &CompiledModel, set: &[String]) -> Result<Vec<f64>> {
+    let sk = &model.skeleton;
+    let mut q = sk.default_q();
+    for item in set {
+        let (name, value) = item
+            .split_once('=')
+            .with_context(|| format!("--set '{item}': expected COORD=DEGREES, e.g. mcp2_flex=45"))?;
+        let c = model.coordinate(name.trim()).map_err(anyhow::Error::msg).with_context(|| format!("--set '{item}'"))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .with_context(|| format!("--set '{item}': '{value}' is not a number"))?;
+        let spec = &sk.coordinates()[c.index()];
+        if sk.is_coupled(c) {
+            bail!("--set '{item}': coordinate '{name}' is driven by a coupler; set its independent coordinate instead");
+        }
+        let (si, unit, scale) = match spec.motion {
+            AxisMotion::Rotation => (v.to_radians(), "deg", 180.0 / std::f64::consts::PI),
+            AxisMotion::Translation => (v, "m", 1.0),
+        };
+        let [lo, hi] = spec.range;
+        if si < lo - 1e-12 || si > hi + 1e-12 {
+            bail!(
+                "--set '{item}': impossible posture: {name} = {v} {unit} is outside its range [{:.4}, {:.4}] {unit}",
+                lo * scale,
+                hi * scale
+            );
+        }
+        q[c.index()] = si;
+    }
+    sk.apply_couplers(&mut q);
+    Ok(q)
+}
+
+fn kinematics_report(model: &CompiledModel, q: &[f64]) -> Result<Report> {
+    let sk: &Skeleton = &model.skeleton;
+    let poses = sk.poses(q)?;
+    let mut frames = Map::new();
+    let mut text = format!("{:<14} {:>9} {:>9} {:>9}   (forearm frame, mm: X volar, Y proximal, Z radial)\n", "frame", "x", "y", "z");
+    for (i, seg) in sk.segments().iter().enumerate() {
+        let p = sk.segment_pose(&poses, SegmentIndex(i)).translation.vector;
+        let _ = writeln!(text, "{:<14} {:>9.2} {:>9.2} {:>9.2}", seg.name, p.x * 1e3, p.y * 1e3, p.z * 1e3);
+        frames.insert(seg.name.clone(), json!([p.x, p.y, p.z]));
+    }
+    let mut tips = Map::new();
+    for n in 1..=5 {
+        if let (Some(l), Some(digit)) = (sk.landmark(&format!("fingertip{n}")), hand::digit_name(n)) {
+            let p = sk.landmark_position(&poses, l);
+            let _ = writeln!(text, "{:<14} {:>9.2} {:>9.2} {:>9.2}", format!("tip {digit}"), p.x * 1e3, p.y * 1e3, p.z * 1e3);
+            tips.insert(digit.to_string(), json!([p.x, p.y, p.z]));
+        }
+    }
+    let mut landmarks = Map::new();
+    for (i, l) in sk.landmarks().iter().enumerate() {
+        let p = sk.landmark_position(&poses, LandmarkIndex(i));
+        landmarks.insert(l.name.clone(), json!([p.x, p.y, p.z]));
+    }
+    let coords: Map<String, Value> = sk
+        .coordinates()
+        .iter()
+        .zip(q)
+        .map(|(c, v)| {
+            let v = if c.motion == AxisMotion::Rotation { v.to_degrees() } else { *v };
+            (c.name.clone(), json!(v))
+        })
+        .collect();
+    Ok(Report {
+        text,
+        json: json!({"units": {"position": "m", "coordinates": "deg (m for translational)"}, "coordinates": coords, "frames": frames, "fingertips": tips, "landmarks": landmarks}),
+        messages: Vec::new(),
+    })
+}
+
+/// Whether `--json` was given.
+pub fn wants_json(command: &Command) -> bool {
+    match command {
+        Command::Scale { json, .. }
+        | Command::Kinematics { json, .. }
+        | Command::ExportUrdf { json, .. }
+        | Command::ImportUrdf { json, .. } => *json,
+    }
+}
+
+/// The default model (for documentation and tests).
+pub fn default_model() -> Model {
+    hand::default_hand()
+}
