@@ -5,20 +5,31 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn digitus(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_digitus")).args(args).output().unwrap_or_else(|e| panic!("cannot run digitus: {e}"))
+    Command::new(env!("CARGO_BIN_EXE_digitus"))
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run digitus: {e}"))
 }
 
 fn json(args: &[&str]) -> Value {
     let out = digitus(args);
-    assert!(out.status.success(), "digitus {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
+    assert!(
+        out.status.success(),
+        "digitus {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
 }
 
 fn fails_with(args: &[&str], needle: &str) {
     let out = digitus(args);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "digitus {args:?} should fail");
-    assert!(err.contains(needle), "digitus {args:?}: stderr lacks '{needle}': {err}");
+    assert!(
+        err.contains(needle),
+        "digitus {args:?}: stderr lacks '{needle}': {err}"
+    );
     assert!(!err.contains("panicked"), "{err}");
 }
 
@@ -32,14 +43,29 @@ fn temp_dir(name: &str) -> PathBuf {
 #[test]
 fn scale_gives_table1_index_phalanges() {
     // seed 003 Table 1: PP 20.27 %, MP 11.75 %, DP 8.82 % of HL = 182 mm
-    let v = json(&["scale", "--hand-length", "182", "--hand-breadth", "85", "--json"]);
-    let segs = v["segments"].as_array().unwrap_or_else(|| panic!("segments: {v}"));
+    let v = json(&[
+        "scale",
+        "--hand-length",
+        "182",
+        "--hand-breadth",
+        "85",
+        "--json",
+    ]);
+    let segs = v["segments"]
+        .as_array()
+        .unwrap_or_else(|| panic!("segments: {v}"));
     let length = |name: &str| {
-        segs.iter().find(|s| s["name"] == name).and_then(|s| s["length_m"].as_f64()).unwrap_or_else(|| panic!("{name}"))
+        segs.iter()
+            .find(|s| s["name"] == name)
+            .and_then(|s| s["length_m"].as_f64())
+            .unwrap_or_else(|| panic!("{name}"))
     };
     for (name, expected_mm) in [("proximal2", 36.9), ("middle2", 21.4), ("distal2", 16.1)] {
         let got = length(name) * 1e3;
-        assert!((got - expected_mm).abs() <= 0.1, "{name}: {got:.2} mm vs {expected_mm}");
+        assert!(
+            (got - expected_mm).abs() <= 0.1,
+            "{name}: {got:.2} mm vs {expected_mm}"
+        );
     }
     assert!(segs.iter().all(|s| s["mass_kg"].as_f64().is_some()));
     // 21 segments: forearm, carpals, 5 metacarpals, 14 phalanges
@@ -51,15 +77,39 @@ fn scale_writes_a_model_that_loads_again() {
     let d = temp_dir("scale");
     let path = d.join("big.toml");
     let p = path.to_string_lossy().to_string();
-    let v = json(&["scale", "--hand-length", "210", "--hand-breadth", "96", "--out", &p, "--json"]);
+    let v = json(&[
+        "scale",
+        "--hand-length",
+        "210",
+        "--hand-breadth",
+        "96",
+        "--out",
+        &p,
+        "--json",
+    ]);
     assert!(path.exists());
-    assert!(std::fs::read_dir(&d).map(|r| r.count()).unwrap_or(0) == 1, "no temporary file is left behind");
+    assert!(
+        std::fs::read_dir(&d).map(|r| r.count()).unwrap_or(0) == 1,
+        "no temporary file is left behind"
+    );
     let pp2 = |v: &Value| {
-        v["segments"].as_array().and_then(|s| s.iter().find(|s| s["name"] == "proximal2")).and_then(|s| s["length_m"].as_f64())
+        v["segments"]
+            .as_array()
+            .and_then(|s| s.iter().find(|s| s["name"] == "proximal2"))
+            .and_then(|s| s["length_m"].as_f64())
     };
     assert!((pp2(&v).unwrap_or(0.0) - 0.2027 * 0.210).abs() < 1e-12);
     // scaling the written model back to 182 mm gives the default lengths
-    let w = json(&["scale", "--model", &p, "--hand-length", "182", "--hand-breadth", "85", "--json"]);
+    let w = json(&[
+        "scale",
+        "--model",
+        &p,
+        "--hand-length",
+        "182",
+        "--hand-breadth",
+        "85",
+        "--json",
+    ]);
     assert!((pp2(&w).unwrap_or(0.0) - 0.2027 * 0.182).abs() < 1e-12);
 }
 
@@ -67,7 +117,9 @@ fn scale_writes_a_model_that_loads_again() {
 fn kinematics_reports_frames_and_fingertips_in_metres() {
     let v = json(&["kinematics", "--json"]);
     for digit in ["thumb", "index", "middle", "ring", "little"] {
-        let p = v["fingertips"][digit].as_array().unwrap_or_else(|| panic!("{digit}: {v}"));
+        let p = v["fingertips"][digit]
+            .as_array()
+            .unwrap_or_else(|| panic!("{digit}: {v}"));
         assert_eq!(p.len(), 3);
     }
     assert!(v["frames"]["distal5"].is_array());
@@ -84,21 +136,48 @@ fn kinematics_reports_frames_and_fingertips_in_metres() {
 
 #[test]
 fn bad_input_is_a_clear_error() {
-    fails_with(&["scale", "--hand-length", "0", "--hand-breadth", "85"], "hand length");
-    fails_with(&["scale", "--hand-length", "-182", "--hand-breadth", "85"], "hand length");
-    fails_with(&["scale", "--hand-length", "350", "--hand-breadth", "85"], "100-300 mm");
-    fails_with(&["scale", "--hand-length", "182", "--hand-breadth", "20"], "hand breadth");
-    fails_with(&["kinematics", "--set", "mcp2_flx=10"], "did you mean 'mcp2_flex'");
-    fails_with(&["kinematics", "--set", "mcp2_flex=120"], "impossible posture");
+    fails_with(
+        &["scale", "--hand-length", "0", "--hand-breadth", "85"],
+        "hand length",
+    );
+    fails_with(
+        &["scale", "--hand-length", "-182", "--hand-breadth", "85"],
+        "hand length",
+    );
+    fails_with(
+        &["scale", "--hand-length", "350", "--hand-breadth", "85"],
+        "100-300 mm",
+    );
+    fails_with(
+        &["scale", "--hand-length", "182", "--hand-breadth", "20"],
+        "hand breadth",
+    );
+    fails_with(
+        &["kinematics", "--set", "mcp2_flx=10"],
+        "did you mean 'mcp2_flex'",
+    );
+    fails_with(
+        &["kinematics", "--set", "mcp2_flex=120"],
+        "impossible posture",
+    );
     fails_with(&["kinematics", "--set", "mcp2_flex"], "COORD=DEGREES");
     fails_with(&["kinematics", "--set", "mcp2_flex=abc"], "not a number");
-    fails_with(&["kinematics", "--model", "/nonexistent/hand.toml"], "/nonexistent/hand.toml");
+    fails_with(
+        &["kinematics", "--model", "/nonexistent/hand.toml"],
+        "/nonexistent/hand.toml",
+    );
     let d = temp_dir("bad");
     let bad = d.join("bad.toml");
     std::fs::write(&bad, "format = \"digitus-model\"\nversion = 1\nname = \"x\"\n[[segment]]\nname = \"a\"\nweight = 3\n")
         .unwrap_or_else(|e| panic!("{e}"));
-    fails_with(&["kinematics", "--model", &bad.to_string_lossy()], "bad.toml:6:");
-    fails_with(&["kinematics", "--model", "hand.xyz"], "unknown model file type");
+    fails_with(
+        &["kinematics", "--model", &bad.to_string_lossy()],
+        "bad.toml:6:",
+    );
+    fails_with(
+        &["kinematics", "--model", "hand.xyz"],
+        "unknown model file type",
+    );
 }
 
 #[test]
@@ -110,7 +189,16 @@ fn urdf_round_trip_through_the_cli_keeps_kinematics() {
     let t = toml.to_string_lossy().to_string();
     json(&["export-urdf", "--out", &u, "--json"]);
     json(&["import-urdf", &u, "--out", &t, "--json"]);
-    let set = ["--set", "mcp2_flex=40", "--set", "pip3_flex=60", "--set", "wrist_dev=5", "--set", "cmc1_abd=10"];
+    let set = [
+        "--set",
+        "mcp2_flex=40",
+        "--set",
+        "pip3_flex=60",
+        "--set",
+        "wrist_dev=5",
+        "--set",
+        "cmc1_abd=10",
+    ];
     let mut a = vec!["kinematics", "--json"];
     a.extend(set);
     let mut b = vec!["kinematics", "--json", "--model", &t];
@@ -130,6 +218,9 @@ fn every_command_has_help() {
     for cmd in ["scale", "kinematics", "export-urdf", "import-urdf"] {
         let out = digitus(&[cmd, "--help"]);
         assert!(out.status.success(), "{cmd} --help");
-        assert!(String::from_utf8_lossy(&out.stdout).contains("--json"), "{cmd} --help lists --json");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("--json"),
+            "{cmd} --help lists --json"
+        );
     }
 }

@@ -12,7 +12,13 @@ use std::fmt::Write as _;
 /// Run one command.
 pub fn run(command: &Command) -> Result<Report> {
     match command {
-        Command::Scale { hand_length, hand_breadth, model, out, json: _ } => {
+        Command::Scale {
+            hand_length,
+            hand_breadth,
+            model,
+            out,
+            json: _,
+        } => {
             let base = load::model(model.model.as_deref())?;
             let subject = Subject::new(hand_length * 1e-3, hand_breadth * 1e-3)?;
             let scaled = scale_model(&base, subject)?;
@@ -24,13 +30,21 @@ pub fn run(command: &Command) -> Result<Report> {
             }
             Ok(scale_report(&compiled, subject, messages))
         }
-        Command::Kinematics { model, set, json: _ } => {
+        Command::Kinematics {
+            model,
+            set,
+            json: _,
+        } => {
             let model = load::model(model.model.as_deref())?;
             let compiled = model.compile()?;
             let q = posture(&compiled, set)?;
             kinematics_report(&compiled, &q)
         }
-        Command::ExportUrdf { model, out, json: _ } => {
+        Command::ExportUrdf {
+            model,
+            out,
+            json: _,
+        } => {
             let m = load::model(model.model.as_deref())?;
             m.compile()?;
             let text = digitus_urdf::to_urdf(&m.skeleton_spec(), &m.name)?;
@@ -40,7 +54,10 @@ pub fn run(command: &Command) -> Result<Report> {
             Ok(Report {
                 text: String::new(),
                 json: json!({"written": out, "links": n_links, "joints": n_joints}),
-                messages: vec![format!("wrote {} ({n_links} links, {n_joints} joints)", out.display())],
+                messages: vec![format!(
+                    "wrote {} ({n_links} links, {n_joints} joints)",
+                    out.display()
+                )],
             })
         }
         Command::ImportUrdf { file, out, json: _ } => {
@@ -87,11 +104,20 @@ fn segment_length(model: &CompiledModel, s: SegmentIndex) -> Option<f64> {
         MassSpec::None => return None,
         MassSpec::Explicit(_) => {}
     }
-    let children: Vec<_> = sk.spec().joints.iter().filter(|j| j.parent == seg.name).collect();
+    let children: Vec<_> = sk
+        .spec()
+        .joints
+        .iter()
+        .filter(|j| j.parent == seg.name)
+        .collect();
     match children.as_slice() {
         [j] => Some(j.frame_in_parent.translation.vector.norm()),
         [] => {
-            let marks: Vec<_> = sk.landmarks().iter().filter(|l| l.segment == seg.name).collect();
+            let marks: Vec<_> = sk
+                .landmarks()
+                .iter()
+                .filter(|l| l.segment == seg.name)
+                .collect();
             match marks.as_slice() {
                 [l] => Some(l.position.norm()),
                 _ => None,
@@ -138,10 +164,13 @@ pub fn posture(model: &CompiledModel, set: &[String]) -> Result<Vec<f64>> {
     let sk = &model.skeleton;
     let mut q = sk.default_q();
     for item in set {
-        let (name, value) = item
-            .split_once('=')
-            .with_context(|| format!("--set '{item}': expected COORD=DEGREES, e.g. mcp2_flex=45"))?;
-        let c = model.coordinate(name.trim()).map_err(anyhow::Error::msg).with_context(|| format!("--set '{item}'"))?;
+        let (name, value) = item.split_once('=').with_context(|| {
+            format!("--set '{item}': expected COORD=DEGREES, e.g. mcp2_flex=45")
+        })?;
+        let c = model
+            .coordinate(name.trim())
+            .map_err(anyhow::Error::msg)
+            .with_context(|| format!("--set '{item}'"))?;
         let v: f64 = value
             .trim()
             .parse()
@@ -150,7 +179,9 @@ pub fn posture(model: &CompiledModel, set: &[String]) -> Result<Vec<f64>> {
             .with_context(|| format!("--set '{item}': '{value}' is not a number"))?;
         let spec = &sk.coordinates()[c.index()];
         if sk.is_coupled(c) {
-            bail!("--set '{item}': coordinate '{name}' is driven by a coupler; set its independent coordinate instead");
+            bail!(
+                "--set '{item}': coordinate '{name}' is driven by a coupler; set its independent coordinate instead"
+            );
         }
         let (si, unit, scale) = match spec.motion {
             AxisMotion::Rotation => (v.to_radians(), "deg", 180.0 / std::f64::consts::PI),
@@ -174,17 +205,35 @@ fn kinematics_report(model: &CompiledModel, q: &[f64]) -> Result<Report> {
     let sk: &Skeleton = &model.skeleton;
     let poses = sk.poses(q)?;
     let mut frames = Map::new();
-    let mut text = format!("{:<14} {:>9} {:>9} {:>9}   (forearm frame, mm: X volar, Y proximal, Z radial)\n", "frame", "x", "y", "z");
+    let mut text = format!(
+        "{:<14} {:>9} {:>9} {:>9}   (forearm frame, mm: X volar, Y proximal, Z radial)\n",
+        "frame", "x", "y", "z"
+    );
     for (i, seg) in sk.segments().iter().enumerate() {
         let p = sk.segment_pose(&poses, SegmentIndex(i)).translation.vector;
-        let _ = writeln!(text, "{:<14} {:>9.2} {:>9.2} {:>9.2}", seg.name, p.x * 1e3, p.y * 1e3, p.z * 1e3);
+        let _ = writeln!(
+            text,
+            "{:<14} {:>9.2} {:>9.2} {:>9.2}",
+            seg.name,
+            p.x * 1e3,
+            p.y * 1e3,
+            p.z * 1e3
+        );
         frames.insert(seg.name.clone(), json!([p.x, p.y, p.z]));
     }
     let mut tips = Map::new();
     for n in 1..=5 {
-        if let (Some(l), Some(digit)) = (sk.landmark(&format!("fingertip{n}")), hand::digit_name(n)) {
+        if let (Some(l), Some(digit)) = (sk.landmark(&format!("fingertip{n}")), hand::digit_name(n))
+        {
             let p = sk.landmark_position(&poses, l);
-            let _ = writeln!(text, "{:<14} {:>9.2} {:>9.2} {:>9.2}", format!("tip {digit}"), p.x * 1e3, p.y * 1e3, p.z * 1e3);
+            let _ = writeln!(
+                text,
+                "{:<14} {:>9.2} {:>9.2} {:>9.2}",
+                format!("tip {digit}"),
+                p.x * 1e3,
+                p.y * 1e3,
+                p.z * 1e3
+            );
             tips.insert(digit.to_string(), json!([p.x, p.y, p.z]));
         }
     }
@@ -198,7 +247,11 @@ fn kinematics_report(model: &CompiledModel, q: &[f64]) -> Result<Report> {
         .iter()
         .zip(q)
         .map(|(c, v)| {
-            let v = if c.motion == AxisMotion::Rotation { v.to_degrees() } else { *v };
+            let v = if c.motion == AxisMotion::Rotation {
+                v.to_degrees()
+            } else {
+                *v
+            };
             (c.name.clone(), json!(v))
         })
         .collect();

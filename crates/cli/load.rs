@@ -12,7 +12,10 @@ pub fn model(path: Option<&Path>) -> Result<Model> {
     match path.extension().and_then(|e| e.to_str()) {
         Some("toml") => Ok(digitus_model::file::read(path)?),
         Some("urdf") => from_urdf(path),
-        _ => bail!("{}: unknown model file type (expected .toml or .urdf)", path.display()),
+        _ => bail!(
+            "{}: unknown model file type (expected .toml or .urdf)",
+            path.display()
+        ),
     }
 }
 
@@ -20,7 +23,10 @@ pub fn model(path: Option<&Path>) -> Result<Model> {
 /// until one is added), gravity as for the digitus forearm frame, pronated.
 pub fn from_urdf(path: &Path) -> Result<Model> {
     let skeleton = digitus_urdf::from_urdf_file(path)?;
-    let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "urdf model".into());
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "urdf model".into());
     let model = Model {
         name,
         subject: None,
@@ -28,9 +34,16 @@ pub fn from_urdf(path: &Path) -> Result<Model> {
         mechanisms: vec![Mechanism {
             name: "gravity".into(),
             enabled: true,
-            kind: MechanismKind::Gravity(digitus_model::Gravity::Forearm(digitus_model::ForearmOrientation::Pronated)),
+            kind: MechanismKind::Gravity(digitus_model::Gravity::Forearm(
+                digitus_model::ForearmOrientation::Pronated,
+            )),
         }],
     };
-    model.compile().with_context(|| format!("{}: the URDF does not form a valid skeleton", path.display()))?;
+    model.compile().with_context(|| {
+        format!(
+            "{}: the URDF does not form a valid skeleton",
+            path.display()
+        )
+    })?;
     Ok(model)
 }

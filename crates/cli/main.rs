@@ -17,7 +17,9 @@ fn main() -> ExitCode {
             }
             let mut out = std::io::stdout().lock();
             let written = if json {
-                serde_json::to_writer_pretty(&mut out, &report.json).map_err(std::io::Error::other).and_then(|_| writeln!(out))
+                serde_json::to_writer_pretty(&mut out, &report.json)
+                    .map_err(std::io::Error::other)
+                    .and_then(|_| writeln!(out))
             } else {
                 out.write_all(report.text.as_bytes())
             };

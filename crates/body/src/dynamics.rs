@@ -37,7 +37,13 @@ impl Skeleton {
             if m.mass > 0.0 {
                 let x = poses.nodes[n];
                 let r = x.rotation.to_rotation_matrix();
-                out[n] = SpatialInertia::from_body(m.mass, &m.com, &m.inertia, r.matrix(), &x.translation.vector);
+                out[n] = SpatialInertia::from_body(
+                    m.mass,
+                    &m.com,
+                    &m.inertia,
+                    r.matrix(),
+                    &x.translation.vector,
+                );
             }
         }
         out
@@ -45,7 +51,11 @@ impl Skeleton {
 
     /// Velocities of all nodes and the axis rates ȧ.
     fn node_velocities(&self, poses: &Poses, qdot: &[Real]) -> (Vec<Motion>, Vec<Real>) {
-        let adot: Vec<Real> = poses.axis.iter().map(|&(_, d1, _, c)| d1 * qdot[c]).collect();
+        let adot: Vec<Real> = poses
+            .axis
+            .iter()
+            .map(|&(_, d1, _, c)| d1 * qdot[c])
+            .collect();
         let mut v = vec![Motion::zero(); self.nodes.len()];
         for (i, node) in self.nodes.iter().enumerate() {
             let vp = node.parent.map_or(Motion::zero(), |p| v[p]);
@@ -92,14 +102,18 @@ impl Skeleton {
         for (i, node) in self.nodes.iter().enumerate() {
             let ap = match node.parent {
                 Some(p) => acc[p],
-                None => Motion { angular: Vec3::zeros(), linear: -gravity_g },
+                None => Motion {
+                    angular: Vec3::zeros(),
+                    linear: -gravity_g,
+                },
             };
             acc[i] = match node.axis {
                 Some(k) => {
                     let (_, d1, d2, c) = poses.axis[k];
                     let s = poses.subspace[k];
                     let add = d1 * qddot[c] + d2 * qdot[c] * qdot[c];
-                    ap.add(&s.scale(add)).add(&v[i].cross_motion(&s.scale(adot[k])))
+                    ap.add(&s.scale(add))
+                        .add(&v[i].cross_motion(&s.scale(adot[k])))
                 }
                 None => ap,
             };
@@ -125,7 +139,12 @@ impl Skeleton {
 
     /// Bias forces b(q, q̇, g) = inverse dynamics with q̈ = 0: Coriolis,
     /// centrifugal and gravity terms [N·m | N].
-    pub fn bias_forces(&self, poses: &Poses, qdot: &[Real], gravity_g: &Vec3) -> Result<Vec<Real>, BodyError> {
+    pub fn bias_forces(
+        &self,
+        poses: &Poses,
+        qdot: &[Real],
+        gravity_g: &Vec3,
+    ) -> Result<Vec<Real>, BodyError> {
         let zero = vec![0.0; self.n_coordinates()];
         self.inverse_dynamics_at(poses, qdot, &zero, gravity_g, &[])
     }
@@ -183,9 +202,15 @@ impl Skeleton {
         let nf = free.len();
         let mff = DMat::from_fn(nf, nf, |i, j| m[(free[i], free[j])]);
         let rhs = DVec::from_fn(nf, |i, _| tau[free[i]] - b[free[i]]);
-        let chol = mff.cholesky().ok_or_else(|| BodyError::SingularMassMatrix {
-            coordinates: free.iter().map(|&c| self.coordinates()[c].name.as_str()).collect::<Vec<_>>().join(", "),
-        })?;
+        let chol = mff
+            .cholesky()
+            .ok_or_else(|| BodyError::SingularMassMatrix {
+                coordinates: free
+                    .iter()
+                    .map(|&c| self.coordinates()[c].name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
         let x = chol.solve(&rhs);
         let mut qddot = vec![0.0; self.n_coordinates()];
         for (i, &c) in free.iter().enumerate() {
@@ -193,13 +218,19 @@ impl Skeleton {
         }
         // dependent coordinates: q̈_dep = g' q̈_ind + g'' q̇_ind²
         for (d, src) in self.sources.iter().enumerate() {
-            if let crate::skeleton::Source::Coupled { independent, function } = src {
+            if let crate::skeleton::Source::Coupled {
+                independent,
+                function,
+            } = src
+            {
                 let (_, g1, g2) = function.eval(poses.q()[*independent]);
                 qddot[d] = g1 * qddot[*independent] + g2 * qdot[*independent] * qdot[*independent];
             }
         }
         if qddot.iter().any(|x| !x.is_finite()) {
-            return Err(BodyError::NonFinite { what: "forward dynamics accelerations".into() });
+            return Err(BodyError::NonFinite {
+                what: "forward dynamics accelerations".into(),
+            });
         }
         Ok(ForwardDynamics { qddot })
     }
@@ -210,7 +241,10 @@ impl Skeleton {
         self.check_input("qdot", qdot)?;
         let inertia = self.node_inertias(poses);
         let (v, _) = self.node_velocities(poses, qdot);
-        Ok(v.iter().zip(&inertia).map(|(v, i)| 0.5 * v.dot(&i.apply(v))).sum())
+        Ok(v.iter()
+            .zip(&inertia)
+            .map(|(v, i)| 0.5 * v.dot(&i.apply(v)))
+            .sum())
     }
 
     /// Gravitational potential energy U = −Σ mᵢ g·cᵢ [J].

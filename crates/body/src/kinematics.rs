@@ -57,19 +57,31 @@ impl Skeleton {
                     match ax.motion {
                         AxisMotion::Rotation => {
                             subspace[k] = Motion::revolute(u_g, p_g);
-                            let r = UnitQuaternion::from_axis_angle(&Unit3::new_unchecked(ax.direction), a);
+                            let r = UnitQuaternion::from_axis_angle(
+                                &Unit3::new_unchecked(ax.direction),
+                                a,
+                            );
                             before * Iso3::from_parts(Translation3::identity(), r)
                         }
                         AxisMotion::Translation => {
                             subspace[k] = Motion::prismatic(u_g);
-                            before * Iso3::from_parts(Translation3::from(ax.direction * a), UnitQuaternion::identity())
+                            before
+                                * Iso3::from_parts(
+                                    Translation3::from(ax.direction * a),
+                                    UnitQuaternion::identity(),
+                                )
                         }
                     }
                 }
             };
             nodes.push(pose);
         }
-        Ok(Poses { q, nodes, subspace, axis })
+        Ok(Poses {
+            q,
+            nodes,
+            subspace,
+            axis,
+        })
     }
 
     /// World pose of a segment frame, x_gb.
@@ -79,7 +91,11 @@ impl Skeleton {
 
     /// World position of a landmark [m].
     pub fn landmark_position(&self, poses: &Poses, l: LandmarkIndex) -> Vec3 {
-        self.point_position(poses, self.landmark_segment(l), &self.landmarks()[l.0].position)
+        self.point_position(
+            poses,
+            self.landmark_segment(l),
+            &self.landmarks()[l.0].position,
+        )
     }
 
     /// World position of a point given in a segment frame [m].

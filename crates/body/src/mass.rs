@@ -37,7 +37,11 @@ const GAUSS3: [(Real, Real); 3] = [
 impl MassProperties {
     /// No mass (a massless frame, or the fixed base).
     pub fn zero() -> Self {
-        Self { mass: 0.0, com: Vec3::zeros(), inertia: Mat3::zeros() }
+        Self {
+            mass: 0.0,
+            com: Vec3::zeros(),
+            inertia: Mat3::zeros(),
+        }
     }
 
     /// Solid frustum (truncated cone) along −Y from the origin.
@@ -51,7 +55,12 @@ impl MassProperties {
     /// ```
     /// The integrands are polynomials of degree ≤ 4, so 3-point Gauss-Legendre
     /// quadrature is exact. Lengths in m, density in kg/m³.
-    pub fn frustum(length: Real, proximal_radius: Real, distal_radius: Real, density: Real) -> Self {
+    pub fn frustum(
+        length: Real,
+        proximal_radius: Real,
+        distal_radius: Real,
+        density: Real,
+    ) -> Self {
         let (mut m, mut ms, mut iyy, mut ixx_o) = (0.0, 0.0, 0.0, 0.0);
         for (t, w) in GAUSS3 {
             let s = t * length;

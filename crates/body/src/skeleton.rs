@@ -93,12 +93,18 @@ impl MassSpec {
         match *self {
             MassSpec::None => MassProperties::zero(),
             MassSpec::Explicit(p) => p,
-            MassSpec::Frustum { length, proximal_radius, distal_radius, density } => {
-                MassProperties::frustum(length, proximal_radius, distal_radius, density)
-            }
-            MassSpec::Cuboid { length, width, depth, density } => {
-                MassProperties::cuboid(length, width, depth, density)
-            }
+            MassSpec::Frustum {
+                length,
+                proximal_radius,
+                distal_radius,
+                density,
+            } => MassProperties::frustum(length, proximal_radius, distal_radius, density),
+            MassSpec::Cuboid {
+                length,
+                width,
+                depth,
+                density,
+            } => MassProperties::cuboid(length, width, depth, density),
         }
     }
 
@@ -110,15 +116,23 @@ impl MassSpec {
         match *self {
             MassSpec::None => MassSpec::None,
             MassSpec::Explicit(p) => MassSpec::Explicit(p.scaled(s)),
-            MassSpec::Frustum { length, proximal_radius, distal_radius, density } => {
-                MassSpec::Frustum {
-                    length: length * s.y,
-                    proximal_radius: proximal_radius * radial,
-                    distal_radius: distal_radius * radial,
-                    density,
-                }
-            }
-            MassSpec::Cuboid { length, width, depth, density } => MassSpec::Cuboid {
+            MassSpec::Frustum {
+                length,
+                proximal_radius,
+                distal_radius,
+                density,
+            } => MassSpec::Frustum {
+                length: length * s.y,
+                proximal_radius: proximal_radius * radial,
+                distal_radius: distal_radius * radial,
+                density,
+            },
+            MassSpec::Cuboid {
+                length,
+                width,
+                depth,
+                density,
+            } => MassSpec::Cuboid {
                 length: length * s.y,
                 width: width * s.z,
                 depth: depth * s.x,
@@ -252,7 +266,10 @@ pub(crate) struct Axis {
 #[derive(Clone, Debug)]
 pub(crate) enum Source {
     Independent,
-    Coupled { independent: usize, function: Function },
+    Coupled {
+        independent: usize,
+        function: Function,
+    },
 }
 
 /// A validated, compiled skeleton. Immutable; build a new one to change it.
@@ -270,11 +287,25 @@ pub struct Skeleton {
 }
 
 fn element(kind: ElementKind, index: usize, name: &str, field: &'static str) -> ElementRef {
-    ElementRef { kind, index, name: name.to_string(), field }
+    ElementRef {
+        kind,
+        index,
+        name: name.to_string(),
+        field,
+    }
 }
 
-fn invalid(kind: ElementKind, index: usize, name: &str, field: &'static str, msg: String) -> BodyError {
-    BodyError::Invalid { element: element(kind, index, name, field), message: msg }
+fn invalid(
+    kind: ElementKind,
+    index: usize,
+    name: &str,
+    field: &'static str,
+    msg: String,
+) -> BodyError {
+    BodyError::Invalid {
+        element: element(kind, index, name, field),
+        message: msg,
+    }
 }
 
 /// Map names to indices, rejecting duplicates and empty names.
@@ -288,7 +319,9 @@ fn name_map<'a>(
             return Err(invalid(kind, i, n, "name", "name must not be empty".into()));
         }
         if map.insert(n, i).is_some() {
-            return Err(BodyError::Duplicate { element: element(kind, i, n, "name") });
+            return Err(BodyError::Duplicate {
+                element: element(kind, i, n, "name"),
+            });
         }
     }
     Ok(map)
@@ -314,7 +347,10 @@ impl Skeleton {
         use ElementKind as K;
         let seg_idx = name_map(spec.segments.iter().map(|s| s.name.as_str()), K::Segment)?;
         name_map(spec.joints.iter().map(|j| j.name.as_str()), K::Joint)?;
-        let coord_idx = name_map(spec.coordinates.iter().map(|c| c.name.as_str()), K::Coordinate)?;
+        let coord_idx = name_map(
+            spec.coordinates.iter().map(|c| c.name.as_str()),
+            K::Coordinate,
+        )?;
         name_map(spec.landmarks.iter().map(|l| l.name.as_str()), K::Landmark)?;
         if spec.segments.is_empty() {
             return Err(BodyError::Invalid {
@@ -323,18 +359,21 @@ impl Skeleton {
             });
         }
         let lookup = |map: &HashMap<&str, usize>, name: &str, what: K, el: ElementRef| {
-            map.get(name).copied().ok_or_else(|| BodyError::UnknownName {
-                element: el,
-                what,
-                name: name.to_string(),
-            })
+            map.get(name)
+                .copied()
+                .ok_or_else(|| BodyError::UnknownName {
+                    element: el,
+                    what,
+                    name: name.to_string(),
+                })
         };
 
         // mass properties
         let mut mass = Vec::with_capacity(spec.segments.len());
         for (i, s) in spec.segments.iter().enumerate() {
             let p = s.mass.properties();
-            p.check().map_err(|m| invalid(K::Segment, i, &s.name, "mass", m))?;
+            p.check()
+                .map_err(|m| invalid(K::Segment, i, &s.name, "mass", m))?;
             mass.push(p);
         }
 
@@ -365,10 +404,26 @@ impl Skeleton {
         let mut parent_joint: Vec<Option<usize>> = vec![None; spec.segments.len()];
         let mut joint_ends = Vec::with_capacity(spec.joints.len());
         for (j, joint) in spec.joints.iter().enumerate() {
-            let p = lookup(&seg_idx, &joint.parent, K::Segment, element(K::Joint, j, &joint.name, "parent"))?;
-            let c = lookup(&seg_idx, &joint.child, K::Segment, element(K::Joint, j, &joint.name, "child"))?;
+            let p = lookup(
+                &seg_idx,
+                &joint.parent,
+                K::Segment,
+                element(K::Joint, j, &joint.name, "parent"),
+            )?;
+            let c = lookup(
+                &seg_idx,
+                &joint.child,
+                K::Segment,
+                element(K::Joint, j, &joint.name, "child"),
+            )?;
             if p == c {
-                return Err(invalid(K::Joint, j, &joint.name, "child", "a joint cannot connect a segment to itself".into()));
+                return Err(invalid(
+                    K::Joint,
+                    j,
+                    &joint.name,
+                    "child",
+                    "a joint cannot connect a segment to itself".into(),
+                ));
             }
             if let Some(other) = parent_joint[c] {
                 return Err(invalid(
@@ -384,15 +439,29 @@ impl Skeleton {
             }
             parent_joint[c] = Some(j);
             if !finite_pose(&joint.frame_in_parent) || !finite_pose(&joint.frame_in_child) {
-                return Err(invalid(K::Joint, j, &joint.name, "frame", "joint frames must be finite".into()));
+                return Err(invalid(
+                    K::Joint,
+                    j,
+                    &joint.name,
+                    "frame",
+                    "joint frames must be finite".into(),
+                ));
             }
             joint_ends.push((p, c));
         }
-        let roots: Vec<usize> = (0..spec.segments.len()).filter(|&s| parent_joint[s].is_none()).collect();
+        let roots: Vec<usize> = (0..spec.segments.len())
+            .filter(|&s| parent_joint[s].is_none())
+            .collect();
         let root = match roots.as_slice() {
             [r] => *r,
             [] => {
-                return Err(invalid(K::Joint, 0, "", "", "every segment has a parent: the joints form a loop".into()));
+                return Err(invalid(
+                    K::Joint,
+                    0,
+                    "",
+                    "",
+                    "every segment has a parent: the joints form a loop".into(),
+                ));
             }
             [_, second, ..] => {
                 return Err(invalid(
@@ -413,7 +482,11 @@ impl Skeleton {
         for (j, &(p, _)) in joint_ends.iter().enumerate() {
             children[p].push(j);
         }
-        let mut nodes = vec![Node { parent: None, offset: Iso3::identity(), axis: None }];
+        let mut nodes = vec![Node {
+            parent: None,
+            offset: Iso3::identity(),
+            axis: None,
+        }];
         let mut segment_node = vec![usize::MAX; spec.segments.len()];
         segment_node[root] = 0;
         let mut axes = Vec::new();
@@ -429,15 +502,39 @@ impl Skeleton {
                 for ax in &joint.axes {
                     let n = ax.direction.norm();
                     if !(n.is_finite() && n > 1e-12) {
-                        return Err(invalid(K::Joint, j, &joint.name, "axes", format!("axis direction must be non-zero and finite, got {:?}", ax.direction.as_slice())));
+                        return Err(invalid(
+                            K::Joint,
+                            j,
+                            &joint.name,
+                            "axes",
+                            format!(
+                                "axis direction must be non-zero and finite, got {:?}",
+                                ax.direction.as_slice()
+                            ),
+                        ));
                     }
                     if !ax.function.is_finite() {
-                        return Err(invalid(K::Joint, j, &joint.name, "axes", "axis function has non-finite parameters".into()));
+                        return Err(invalid(
+                            K::Joint,
+                            j,
+                            &joint.name,
+                            "axes",
+                            "axis function has non-finite parameters".into(),
+                        ));
                     }
-                    let ci = lookup(&coord_idx, &ax.coordinate, K::Coordinate, element(K::Joint, j, &joint.name, "axes"))?;
+                    let ci = lookup(
+                        &coord_idx,
+                        &ax.coordinate,
+                        K::Coordinate,
+                        element(K::Joint, j, &joint.name, "axes"),
+                    )?;
                     used[ci] = true;
                     let node = nodes.len();
-                    nodes.push(Node { parent: Some(parent), offset, axis: Some(axes.len()) });
+                    nodes.push(Node {
+                        parent: Some(parent),
+                        offset,
+                        axis: Some(axes.len()),
+                    });
                     axes.push(Axis {
                         node,
                         motion: ax.motion,
@@ -449,56 +546,134 @@ impl Skeleton {
                     offset = Iso3::identity();
                 }
                 let node = nodes.len();
-                nodes.push(Node { parent: Some(parent), offset: offset * joint.frame_in_child.inverse(), axis: None });
+                nodes.push(Node {
+                    parent: Some(parent),
+                    offset: offset * joint.frame_in_child.inverse(),
+                    axis: None,
+                });
                 segment_node[c] = node;
                 visited += 1;
                 stack.push(c);
             }
         }
         if visited != spec.segments.len() {
-            let s = (0..spec.segments.len()).find(|&s| segment_node[s] == usize::MAX).unwrap_or(0);
-            return Err(invalid(K::Segment, s, &spec.segments[s].name, "", "segment is part of a joint loop, not of the tree".into()));
+            let s = (0..spec.segments.len())
+                .find(|&s| segment_node[s] == usize::MAX)
+                .unwrap_or(0);
+            return Err(invalid(
+                K::Segment,
+                s,
+                &spec.segments[s].name,
+                "",
+                "segment is part of a joint loop, not of the tree".into(),
+            ));
         }
 
         // couplers
         let mut sources = vec![Source::Independent; spec.coordinates.len()];
         for (k, cp) in spec.couplers.iter().enumerate() {
-            let d = lookup(&coord_idx, &cp.dependent, K::Coordinate, element(K::Coupler, k, &cp.name, "dependent"))?;
-            let i = lookup(&coord_idx, &cp.independent, K::Coordinate, element(K::Coupler, k, &cp.name, "independent"))?;
+            let d = lookup(
+                &coord_idx,
+                &cp.dependent,
+                K::Coordinate,
+                element(K::Coupler, k, &cp.name, "dependent"),
+            )?;
+            let i = lookup(
+                &coord_idx,
+                &cp.independent,
+                K::Coordinate,
+                element(K::Coupler, k, &cp.name, "independent"),
+            )?;
             if d == i {
-                return Err(invalid(K::Coupler, k, &cp.name, "independent", "a coordinate cannot be coupled to itself".into()));
+                return Err(invalid(
+                    K::Coupler,
+                    k,
+                    &cp.name,
+                    "independent",
+                    "a coordinate cannot be coupled to itself".into(),
+                ));
             }
             if !cp.function.is_finite() {
-                return Err(invalid(K::Coupler, k, &cp.name, "function", "coupler function has non-finite parameters".into()));
+                return Err(invalid(
+                    K::Coupler,
+                    k,
+                    &cp.name,
+                    "function",
+                    "coupler function has non-finite parameters".into(),
+                ));
             }
             if matches!(sources[d], Source::Coupled { .. }) {
-                return Err(invalid(K::Coupler, k, &cp.name, "dependent", format!("coordinate '{}' is already coupled", cp.dependent)));
+                return Err(invalid(
+                    K::Coupler,
+                    k,
+                    &cp.name,
+                    "dependent",
+                    format!("coordinate '{}' is already coupled", cp.dependent),
+                ));
             }
-            sources[d] = Source::Coupled { independent: i, function: cp.function.clone() };
+            sources[d] = Source::Coupled {
+                independent: i,
+                function: cp.function.clone(),
+            };
         }
         for (k, cp) in spec.couplers.iter().enumerate() {
             let i = coord_idx[cp.independent.as_str()];
             if matches!(sources[i], Source::Coupled { .. }) {
-                return Err(invalid(K::Coupler, k, &cp.name, "independent", format!("'{}' is itself coupled; chains of couplers are not supported", cp.independent)));
+                return Err(invalid(
+                    K::Coupler,
+                    k,
+                    &cp.name,
+                    "independent",
+                    format!(
+                        "'{}' is itself coupled; chains of couplers are not supported",
+                        cp.independent
+                    ),
+                ));
             }
         }
         for (i, c) in spec.coordinates.iter().enumerate() {
             if !used[i] {
-                return Err(invalid(K::Coordinate, i, &c.name, "name", "coordinate drives no joint axis".into()));
+                return Err(invalid(
+                    K::Coordinate,
+                    i,
+                    &c.name,
+                    "name",
+                    "coordinate drives no joint axis".into(),
+                ));
             }
         }
 
         // landmarks
         let mut landmark_segment = Vec::with_capacity(spec.landmarks.len());
         for (i, l) in spec.landmarks.iter().enumerate() {
-            let s = lookup(&seg_idx, &l.segment, K::Segment, element(K::Landmark, i, &l.name, "segment"))?;
+            let s = lookup(
+                &seg_idx,
+                &l.segment,
+                K::Segment,
+                element(K::Landmark, i, &l.name, "segment"),
+            )?;
             if !finite3(&l.position) {
-                return Err(invalid(K::Landmark, i, &l.name, "position", "position must be finite".into()));
+                return Err(invalid(
+                    K::Landmark,
+                    i,
+                    &l.name,
+                    "position",
+                    "position must be finite".into(),
+                ));
             }
             landmark_segment.push(SegmentIndex(s));
         }
 
-        Ok(Skeleton { spec, mass, nodes, axes, segment_node, sources, landmark_segment, root: SegmentIndex(root) })
+        Ok(Skeleton {
+            spec,
+            mass,
+            nodes,
+            axes,
+            segment_node,
+            sources,
+            landmark_segment,
+            root: SegmentIndex(root),
+        })
     }
 
     /// The spec this skeleton was compiled from.
@@ -535,15 +710,27 @@ impl Skeleton {
     }
     /// Segment index by name.
     pub fn segment(&self, name: &str) -> Option<SegmentIndex> {
-        self.spec.segments.iter().position(|s| s.name == name).map(SegmentIndex)
+        self.spec
+            .segments
+            .iter()
+            .position(|s| s.name == name)
+            .map(SegmentIndex)
     }
     /// Coordinate index by name.
     pub fn coordinate(&self, name: &str) -> Option<CoordinateIndex> {
-        self.spec.coordinates.iter().position(|c| c.name == name).map(CoordinateIndex)
+        self.spec
+            .coordinates
+            .iter()
+            .position(|c| c.name == name)
+            .map(CoordinateIndex)
     }
     /// Landmark index by name.
     pub fn landmark(&self, name: &str) -> Option<LandmarkIndex> {
-        self.spec.landmarks.iter().position(|l| l.name == name).map(LandmarkIndex)
+        self.spec
+            .landmarks
+            .iter()
+            .position(|l| l.name == name)
+            .map(LandmarkIndex)
     }
     /// Segment a landmark is fixed to.
     pub fn landmark_segment(&self, l: LandmarkIndex) -> SegmentIndex {
@@ -568,7 +755,11 @@ impl Skeleton {
     /// Overwrite dependent coordinates with their coupler values, q_dep = g(q_ind).
     pub fn apply_couplers(&self, q: &mut [Real]) {
         for (d, src) in self.sources.iter().enumerate() {
-            if let Source::Coupled { independent, function } = src {
+            if let Source::Coupled {
+                independent,
+                function,
+            } = src
+            {
                 q[d] = function.value(q[*independent]);
             }
         }
@@ -577,7 +768,11 @@ impl Skeleton {
     /// The same for velocities: q̇_dep = g'(q_ind) q̇_ind.
     pub fn apply_couplers_velocity(&self, q: &[Real], qdot: &mut [Real]) {
         for (d, src) in self.sources.iter().enumerate() {
-            if let Source::Coupled { independent, function } = src {
+            if let Source::Coupled {
+                independent,
+                function,
+            } = src
+            {
                 qdot[d] = function.eval(q[*independent]).1 * qdot[*independent];
             }
         }
@@ -586,10 +781,16 @@ impl Skeleton {
     /// Check the length and finiteness of an input vector.
     pub(crate) fn check_input(&self, what: &'static str, v: &[Real]) -> Result<(), BodyError> {
         if v.len() != self.n_coordinates() {
-            return Err(BodyError::Dimension { what, got: v.len(), expected: self.n_coordinates() });
+            return Err(BodyError::Dimension {
+                what,
+                got: v.len(),
+                expected: self.n_coordinates(),
+            });
         }
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(BodyError::NonFinite { what: format!("{what}[{}] ({})", i, self.spec.coordinates[i].name) });
+            return Err(BodyError::NonFinite {
+                what: format!("{what}[{}] ({})", i, self.spec.coordinates[i].name),
+            });
         }
         Ok(())
     }
@@ -604,7 +805,10 @@ impl Skeleton {
                 let (a, a1, a2) = ax.function.eval(q[ax.coordinate]);
                 match &self.sources[ax.coordinate] {
                     Source::Independent => (a, a1, a2, ax.coordinate),
-                    Source::Coupled { independent, function } => {
+                    Source::Coupled {
+                        independent,
+                        function,
+                    } => {
                         let (_, g1, g2) = function.eval(q[*independent]);
                         (a, a1 * g1, a2 * g1 * g1 + a1 * g2, *independent)
                     }

@@ -35,7 +35,10 @@ pub enum Function {
 impl Function {
     /// The identity y = x.
     pub fn identity() -> Self {
-        Function::Linear { slope: 1.0, intercept: 0.0 }
+        Function::Linear {
+            slope: 1.0,
+            intercept: 0.0,
+        }
     }
 
     /// True for y = x exactly.
@@ -79,9 +82,10 @@ impl Function {
     /// is stretched with its segment).
     pub fn scaled(&self, k: Real) -> Self {
         match self {
-            Function::Linear { slope, intercept } => {
-                Function::Linear { slope: slope * k, intercept: intercept * k }
-            }
+            Function::Linear { slope, intercept } => Function::Linear {
+                slope: slope * k,
+                intercept: intercept * k,
+            },
             Function::Constant { value } => Function::Constant { value: value * k },
             Function::Polynomial { coefficients } => Function::Polynomial {
                 coefficients: coefficients.iter().map(|c| c * k).collect(),
@@ -97,7 +101,9 @@ mod tests {
     #[test]
     fn polynomial_derivatives_match_closed_form() {
         // y = 1 + 2x − 3x² + 0.5x³
-        let f = Function::Polynomial { coefficients: vec![1.0, 2.0, -3.0, 0.5] };
+        let f = Function::Polynomial {
+            coefficients: vec![1.0, 2.0, -3.0, 0.5],
+        };
         for x in [-1.5, 0.0, 0.3, 2.0] {
             let (y, d1, d2) = f.eval(x);
             assert!((y - (1.0 + 2.0 * x - 3.0 * x * x + 0.5 * x * x * x)).abs() < 1e-12);

@@ -64,7 +64,11 @@ pub fn xyz_angles(r: &Rot3) -> [Real; 3] {
     let cb = m[(1, 2)].hypot(m[(2, 2)]);
     let b = m[(0, 2)].atan2(cb);
     if cb > 1e-12 {
-        [(-m[(1, 2)]).atan2(m[(2, 2)]), b, (-m[(0, 1)]).atan2(m[(0, 0)])]
+        [
+            (-m[(1, 2)]).atan2(m[(2, 2)]),
+            b,
+            (-m[(0, 1)]).atan2(m[(0, 0)]),
+        ]
     } else {
         // gimbal lock: only a ± c is defined; put it all into a
         [m[(2, 1)].atan2(m[(1, 1)]), b, 0.0]
@@ -78,7 +82,14 @@ mod tests {
     #[test]
     fn xyz_angles_invert_rotation_xyz() {
         for a in [-2.0, -0.3, 0.0, 0.7, 2.5] {
-            for b in [-1.2, 0.0, 0.4, 1.5, std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+            for b in [
+                -1.2,
+                0.0,
+                0.4,
+                1.5,
+                std::f64::consts::FRAC_PI_2,
+                -std::f64::consts::FRAC_PI_2,
+            ] {
                 for c in [-3.0, 0.1, 1.0] {
                     let r = rotation_xyz([a, b, c]);
                     let back = rotation_xyz(xyz_angles(&r));

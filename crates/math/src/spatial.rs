@@ -39,19 +39,31 @@ impl Motion {
     }
     /// Motion subspace of a revolute axis with unit direction `u` through `p`.
     pub fn revolute(u: Vec3, p: Vec3) -> Self {
-        Self { angular: u, linear: p.cross(&u) }
+        Self {
+            angular: u,
+            linear: p.cross(&u),
+        }
     }
     /// Motion subspace of a prismatic axis along unit direction `u`.
     pub fn prismatic(u: Vec3) -> Self {
-        Self { angular: Vec3::zeros(), linear: u }
+        Self {
+            angular: Vec3::zeros(),
+            linear: u,
+        }
     }
     /// Scale by `s`.
     pub fn scale(&self, s: Real) -> Self {
-        Self { angular: self.angular * s, linear: self.linear * s }
+        Self {
+            angular: self.angular * s,
+            linear: self.linear * s,
+        }
     }
     /// Sum.
     pub fn add(&self, o: &Self) -> Self {
-        Self { angular: self.angular + o.angular, linear: self.linear + o.linear }
+        Self {
+            angular: self.angular + o.angular,
+            linear: self.linear + o.linear,
+        }
     }
     /// Motion cross product `self ×ₘ m = (ω×ω₂, ω×v₂ + v×ω₂)`.
     pub fn cross_motion(&self, m: &Motion) -> Motion {
@@ -84,15 +96,24 @@ impl Force {
     }
     /// Sum.
     pub fn add(&self, o: &Self) -> Self {
-        Self { angular: self.angular + o.angular, linear: self.linear + o.linear }
+        Self {
+            angular: self.angular + o.angular,
+            linear: self.linear + o.linear,
+        }
     }
     /// Difference.
     pub fn sub(&self, o: &Self) -> Self {
-        Self { angular: self.angular - o.angular, linear: self.linear - o.linear }
+        Self {
+            angular: self.angular - o.angular,
+            linear: self.linear - o.linear,
+        }
     }
     /// A pure force `f` [N] acting at point `p` [m].
     pub fn at_point(f: Vec3, p: Vec3) -> Self {
-        Self { angular: p.cross(&f), linear: f }
+        Self {
+            angular: p.cross(&f),
+            linear: f,
+        }
     }
 }
 
@@ -172,7 +193,10 @@ mod tests {
         let c = Vec3::new(0.1, -0.2, 0.05);
         let w = Vec3::new(0.4, 1.0, -2.0);
         let inertia = SpatialInertia::new(m, c, Mat3::zeros());
-        let motion = Motion { angular: w, linear: Vec3::zeros() };
+        let motion = Motion {
+            angular: w,
+            linear: Vec3::zeros(),
+        };
         let t = 0.5 * motion.dot(&inertia.apply(&motion));
         let expected = 0.5 * m * w.cross(&c).norm_squared();
         assert!((t - expected).abs() < 1e-15);
@@ -182,7 +206,10 @@ mod tests {
     fn momentum_of_translating_body_is_m_v() {
         let inertia = SpatialInertia::new(2.0, Vec3::new(1.0, 2.0, 3.0), Mat3::identity());
         let v = Vec3::new(0.5, -1.0, 2.0);
-        let h = inertia.apply(&Motion { angular: Vec3::zeros(), linear: v });
+        let h = inertia.apply(&Motion {
+            angular: Vec3::zeros(),
+            linear: v,
+        });
         assert!((h.linear - v * 2.0).norm() < 1e-15);
         // angular momentum about O of a translating body: c × m v
         assert!((h.angular - Vec3::new(1.0, 2.0, 3.0).cross(&(v * 2.0))).norm() < 1e-14);

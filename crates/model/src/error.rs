@@ -43,7 +43,7 @@ pub enum ModelError {
         /// Where, if known.
         location: Location,
         /// The skeleton error.
-        source: digitus_body::BodyError,
+        source: Box<digitus_body::BodyError>,
     },
     /// A mechanism refers to something that does not exist or has bad values.
     #[error("{location}mechanism '{mechanism}': {message}")]

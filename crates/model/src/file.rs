@@ -10,8 +10,8 @@ use crate::mechanism::{ForearmOrientation, Gravity, JointSpringDamper, Mechanism
 use crate::model::Model;
 use crate::scale::Subject;
 use digitus_body::{
-    AxisMotion, AxisSpec, BodyError, CoordinateSpec, CouplerSpec, ElementKind, JointSpec, LandmarkSpec, MassProperties,
-    MassSpec, SegmentSpec, SkeletonSpec,
+    AxisMotion, AxisSpec, BodyError, CoordinateSpec, CouplerSpec, ElementKind, JointSpec,
+    LandmarkSpec, MassProperties, MassSpec, SegmentSpec, SkeletonSpec,
 };
 use digitus_math::function::Function;
 use digitus_math::{Iso3, Mat3, Real, Vec3, pose, rotation_xyz, xyz_angles};
@@ -212,8 +212,14 @@ struct Source<'a> {
 
 impl Source<'_> {
     fn at(&self, span: Option<Range<usize>>) -> Location {
-        let mut loc = Location { file: self.file.map(Path::to_path_buf), line: None, column: None };
-        if let Some(span) = span.filter(|s| s.start < self.text.len() || (s.start == 0 && s.end == 0 && !self.text.is_empty())) {
+        let mut loc = Location {
+            file: self.file.map(Path::to_path_buf),
+            line: None,
+            column: None,
+        };
+        if let Some(span) = span.filter(|s| {
+            s.start < self.text.len() || (s.start == 0 && s.end == 0 && !self.text.is_empty())
+        }) {
             let before = &self.text[..span.start.min(self.text.len())];
             let line = before.matches('\n').count() + 1;
             let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
@@ -223,7 +229,10 @@ impl Source<'_> {
         loc
     }
     fn error(&self, span: Option<Range<usize>>, message: String) -> ModelError {
-        ModelError::File { location: self.at(span), message }
+        ModelError::File {
+            location: self.at(span),
+            message,
+        }
     }
 }
 
@@ -236,7 +245,10 @@ impl Spans {
         self.0.insert((kind, index, field), span);
     }
     fn find(&self, kind: ElementKind, index: usize, field: &'static str) -> Option<Range<usize>> {
-        self.0.get(&(kind, index, field)).or_else(|| self.0.get(&(kind, index, "name"))).cloned()
+        self.0
+            .get(&(kind, index, field))
+            .or_else(|| self.0.get(&(kind, index, "name")))
+            .cloned()
     }
 }
 
@@ -245,23 +257,33 @@ fn vec3(v: [Real; 3]) -> Vec3 {
 }
 
 fn frame(position: [Real; 3], rotation_deg: [Real; 3]) -> Iso3 {
-    pose(vec3(position), rotation_xyz(rotation_deg.map(Real::to_radians)))
+    pose(
+        vec3(position),
+        rotation_xyz(rotation_deg.map(Real::to_radians)),
+    )
 }
 
 /// Read a model from TOML text; `file` names the source in errors.
 pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
     let src = Source { text, file };
-    let raw: FileModel = toml::from_str(text).map_err(|e| src.error(e.span(), e.message().trim().to_string()))?;
+    let raw: FileModel =
+        toml::from_str(text).map_err(|e| src.error(e.span(), e.message().trim().to_string()))?;
     if raw.format.get_ref() != FORMAT {
         return Err(src.error(
             Some(raw.format.span()),
-            format!("key 'format': expected \"{FORMAT}\", got \"{}\"", raw.format.get_ref()),
+            format!(
+                "key 'format': expected \"{FORMAT}\", got \"{}\"",
+                raw.format.get_ref()
+            ),
         ));
     }
     if *raw.version.get_ref() != VERSION {
         return Err(src.error(
             Some(raw.version.span()),
-            format!("key 'version': this digitus reads model format version {VERSION}, the file has {}", raw.version.get_ref()),
+            format!(
+                "key 'version': this digitus reads model format version {VERSION}, the file has {}",
+                raw.version.get_ref()
+            ),
         ));
     }
     let mut spans = Spans::default();
@@ -285,9 +307,12 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
                 distal_radius: f.distal_radius_m,
                 density: f.density_kg_m3,
             },
-            (None, Some(c), None) => {
-                MassSpec::Cuboid { length: c.length_m, width: c.width_m, depth: c.depth_m, density: c.density_kg_m3 }
-            }
+            (None, Some(c), None) => MassSpec::Cuboid {
+                length: c.length_m,
+                width: c.width_m,
+                depth: c.depth_m,
+                density: c.density_kg_m3,
+            },
             (None, None, Some(m)) => {
                 let [xx, yy, zz, xy, xz, yz] = m.inertia_kg_m2;
                 MassSpec::Explicit(MassProperties {
@@ -299,34 +324,67 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             _ => {
                 return Err(src.error(
                     Some(s.name.span()),
-                    format!("segment '{name}': give at most one of 'frustum', 'cuboid' or 'inertial'"),
+                    format!(
+                        "segment '{name}': give at most one of 'frustum', 'cuboid' or 'inertial'"
+                    ),
                 ));
             }
         };
         let dims_ok = match &mass {
-            MassSpec::Frustum { length, proximal_radius, distal_radius, density } => {
-                [*length, *proximal_radius, *distal_radius, *density].iter().all(|x| x.is_finite() && *x >= 0.0)
-            }
-            MassSpec::Cuboid { length, width, depth, density } => {
-                [*length, *width, *depth, *density].iter().all(|x| x.is_finite() && *x >= 0.0)
-            }
+            MassSpec::Frustum {
+                length,
+                proximal_radius,
+                distal_radius,
+                density,
+            } => [*length, *proximal_radius, *distal_radius, *density]
+                .iter()
+                .all(|x| x.is_finite() && *x >= 0.0),
+            MassSpec::Cuboid {
+                length,
+                width,
+                depth,
+                density,
+            } => [*length, *width, *depth, *density]
+                .iter()
+                .all(|x| x.is_finite() && *x >= 0.0),
             _ => true,
         };
         if !dims_ok {
             return Err(src.error(
                 Some(s.name.span()),
-                format!("segment '{name}': solid dimensions and density must be finite and non-negative"),
+                format!(
+                    "segment '{name}': solid dimensions and density must be finite and non-negative"
+                ),
             ));
         }
-        spec.segments.push(SegmentSpec { name: name.clone(), mass });
+        spec.segments.push(SegmentSpec {
+            name: name.clone(),
+            mass,
+        });
     }
 
     for (i, c) in raw.coordinates.iter().enumerate() {
         spans.put(ElementKind::Coordinate, i, "name", c.name.span());
         let name = c.name.get_ref();
-        let (motion, unit, range, default, to_si): (_, _, _, _, fn(Real) -> Real) = match c.kind.get_ref().as_str() {
-            "rotational" => (AxisMotion::Rotation, "deg", &c.range_deg, &c.default_deg, Real::to_radians),
-            "translational" => (AxisMotion::Translation, "m", &c.range_m, &c.default_m, |x| x),
+        let (motion, unit, range, default, to_si): (_, _, _, _, fn(Real) -> Real) = match c
+            .kind
+            .get_ref()
+            .as_str()
+        {
+            "rotational" => (
+                AxisMotion::Rotation,
+                "deg",
+                &c.range_deg,
+                &c.default_deg,
+                Real::to_radians,
+            ),
+            "translational" => (
+                AxisMotion::Translation,
+                "m",
+                &c.range_m,
+                &c.default_m,
+                |x| x,
+            ),
             other => {
                 return Err(src.error(
                     Some(c.kind.span()),
@@ -341,11 +399,17 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
         if wrong {
             return Err(src.error(
                 Some(c.name.span()),
-                format!("coordinate '{name}': a {} coordinate takes range_{unit} and default_{unit}", c.kind.get_ref()),
+                format!(
+                    "coordinate '{name}': a {} coordinate takes range_{unit} and default_{unit}",
+                    c.kind.get_ref()
+                ),
             ));
         }
         let range = range.as_ref().ok_or_else(|| {
-            src.error(Some(c.name.span()), format!("coordinate '{name}': missing key 'range_{unit}' = [min, max]"))
+            src.error(
+                Some(c.name.span()),
+                format!("coordinate '{name}': missing key 'range_{unit}' = [min, max]"),
+            )
         })?;
         spans.put(ElementKind::Coordinate, i, "range", range.span());
         let r = range.get_ref().map(to_si);
@@ -386,7 +450,11 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
         if let Some(n) = expected.filter(|n| *n != j.axes.len()) {
             return Err(src.error(
                 Some(j.kind.span()),
-                format!("joint '{name}': a {} joint has {n} [[joint.axis]] entries, found {}", j.kind.get_ref(), j.axes.len()),
+                format!(
+                    "joint '{name}': a {} joint has {n} [[joint.axis]] entries, found {}",
+                    j.kind.get_ref(),
+                    j.axes.len()
+                ),
             ));
         }
         let mut axes = Vec::new();
@@ -409,7 +477,15 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             {
                 return Err(src.error(
                     Some(a.coordinate.span()),
-                    format!("joint '{name}': a {} joint needs a {} axis", j.kind.get_ref(), if motion == AxisMotion::Rotation { "translation" } else { "rotation" }),
+                    format!(
+                        "joint '{name}': a {} joint needs a {} axis",
+                        j.kind.get_ref(),
+                        if motion == AxisMotion::Rotation {
+                            "translation"
+                        } else {
+                            "rotation"
+                        }
+                    ),
                 ));
             }
             axes.push(AxisSpec {
@@ -443,10 +519,19 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
     let mut coupler_count = 0;
     for m in &raw.mechanisms {
         let name = m.name.get_ref().clone();
-        let fail = |span: Range<usize>, msg: String| src.error(Some(span), format!("mechanism '{name}': {msg}"));
+        let fail = |span: Range<usize>, msg: String| {
+            src.error(Some(span), format!("mechanism '{name}': {msg}"))
+        };
         let kind = m.kind.get_ref().as_str();
         let extra = |present: bool, key: &str| -> Result<(), ModelError> {
-            if present { Err(fail(m.kind.span(), format!("key '{key}' does not belong to a {kind} mechanism"))) } else { Ok(()) }
+            if present {
+                Err(fail(
+                    m.kind.span(),
+                    format!("key '{key}' does not belong to a {kind} mechanism"),
+                ))
+            } else {
+                Ok(())
+            }
         };
         let mk = match kind {
             "gravity" => {
@@ -463,14 +548,30 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             }
             "joint_viscoelastic" => {
                 extra(m.couplers.is_some(), "coupler")?;
-                extra(m.forearm.is_some() || m.gravity_m_s2.is_some(), "forearm/gravity_m_s2")?;
+                extra(
+                    m.forearm.is_some() || m.gravity_m_s2.is_some(),
+                    "forearm/gravity_m_s2",
+                )?;
                 let mut list = Vec::new();
                 for s in m.springs.iter().flatten() {
-                    if !spec.coordinates.iter().any(|c| &c.name == s.coordinate.get_ref()) {
-                        return Err(fail(s.coordinate.span(), format!("unknown coordinate '{}'", s.coordinate.get_ref())));
+                    if !spec
+                        .coordinates
+                        .iter()
+                        .any(|c| &c.name == s.coordinate.get_ref())
+                    {
+                        return Err(fail(
+                            s.coordinate.span(),
+                            format!("unknown coordinate '{}'", s.coordinate.get_ref()),
+                        ));
                     }
-                    if !(s.stiffness_nm_per_rad >= 0.0 && s.damping_nms_per_rad >= 0.0 && s.rest_deg.is_finite()) {
-                        return Err(fail(s.coordinate.span(), "stiffness and damping must be finite and >= 0".into()));
+                    if !(s.stiffness_nm_per_rad >= 0.0
+                        && s.damping_nms_per_rad >= 0.0
+                        && s.rest_deg.is_finite())
+                    {
+                        return Err(fail(
+                            s.coordinate.span(),
+                            "stiffness and damping must be finite and >= 0".into(),
+                        ));
                     }
                     list.push(JointSpringDamper {
                         coordinate: s.coordinate.get_ref().clone(),
@@ -483,17 +584,37 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             }
             "coordinate_coupling" => {
                 extra(m.springs.is_some(), "joint")?;
-                extra(m.forearm.is_some() || m.gravity_m_s2.is_some(), "forearm/gravity_m_s2")?;
+                extra(
+                    m.forearm.is_some() || m.gravity_m_s2.is_some(),
+                    "forearm/gravity_m_s2",
+                )?;
                 let mut list = Vec::new();
                 for c in m.couplers.iter().flatten() {
                     if m.enabled {
-                        spans.put(ElementKind::Coupler, coupler_count, "dependent", c.dependent.span());
-                        spans.put(ElementKind::Coupler, coupler_count, "independent", c.independent.span());
-                        spans.put(ElementKind::Coupler, coupler_count, "name", c.dependent.span());
+                        spans.put(
+                            ElementKind::Coupler,
+                            coupler_count,
+                            "dependent",
+                            c.dependent.span(),
+                        );
+                        spans.put(
+                            ElementKind::Coupler,
+                            coupler_count,
+                            "independent",
+                            c.independent.span(),
+                        );
+                        spans.put(
+                            ElementKind::Coupler,
+                            coupler_count,
+                            "name",
+                            c.dependent.span(),
+                        );
                         coupler_count += 1;
                     }
                     list.push(CouplerSpec {
-                        name: c.name.clone().unwrap_or_else(|| format!("{}_from_{}", c.dependent.get_ref(), c.independent.get_ref())),
+                        name: c.name.clone().unwrap_or_else(|| {
+                            format!("{}_from_{}", c.dependent.get_ref(), c.independent.get_ref())
+                        }),
                         dependent: c.dependent.get_ref().clone(),
                         independent: c.independent.get_ref().clone(),
                         function: c.function.clone(),
@@ -504,23 +625,47 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             other => {
                 return Err(fail(
                     m.kind.span(),
-                    format!("key 'kind': expected gravity, joint_viscoelastic or coordinate_coupling, got \"{other}\""),
+                    format!(
+                        "key 'kind': expected gravity, joint_viscoelastic or coordinate_coupling, got \"{other}\""
+                    ),
                 ));
             }
         };
-        mechanisms.push(Mechanism { name, enabled: m.enabled, kind: mk });
+        mechanisms.push(Mechanism {
+            name,
+            enabled: m.enabled,
+            kind: mk,
+        });
     }
 
-    let model = Model { name: raw.name.clone(), subject, skeleton: spec, mechanisms };
+    let model = Model {
+        name: raw.name.clone(),
+        subject,
+        skeleton: spec,
+        mechanisms,
+    };
     // validate the whole model now, placing skeleton errors on their line
     model.compile().map_err(|e| match e {
         ModelError::Skeleton { source, .. } => {
             let span = element_of(&source).and_then(|(k, i, f)| spans.find(k, i, f));
-            ModelError::Skeleton { location: src.at(span), source }
+            ModelError::Skeleton {
+                location: src.at(span),
+                source,
+            }
         }
-        ModelError::Mechanism { mechanism, message, .. } => {
-            let span = raw.mechanisms.iter().find(|m| m.name.get_ref() == &mechanism).map(|m| m.name.span());
-            ModelError::Mechanism { location: src.at(span), mechanism, message }
+        ModelError::Mechanism {
+            mechanism, message, ..
+        } => {
+            let span = raw
+                .mechanisms
+                .iter()
+                .find(|m| m.name.get_ref() == &mechanism)
+                .map(|m| m.name.span());
+            ModelError::Mechanism {
+                location: src.at(span),
+                mechanism,
+                message,
+            }
         }
         other => other,
     })?;
@@ -529,16 +674,19 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
 
 fn element_of(e: &BodyError) -> Option<(ElementKind, usize, &'static str)> {
     match e {
-        BodyError::UnknownName { element, .. } | BodyError::Duplicate { element } | BodyError::Invalid { element, .. } => {
-            Some((element.kind, element.index, element.field))
-        }
+        BodyError::UnknownName { element, .. }
+        | BodyError::Duplicate { element }
+        | BodyError::Invalid { element, .. } => Some((element.kind, element.index, element.field)),
         _ => None,
     }
 }
 
 /// Read a model file.
 pub fn read(path: &Path) -> Result<Model, ModelError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     from_str(&text, Some(path))
 }
 
@@ -565,18 +713,29 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
         format: sp(FORMAT.into()),
         version: sp(VERSION),
         name: model.name.clone(),
-        subject: model
-            .subject
-            .map(|s| FileSubject { hand_length_m: sp(s.hand_length), hand_breadth_m: sp(s.hand_breadth) }),
+        subject: model.subject.map(|s| FileSubject {
+            hand_length_m: sp(s.hand_length),
+            hand_breadth_m: sp(s.hand_breadth),
+        }),
         segments: model
             .skeleton
             .segments
             .iter()
             .map(|s| {
-                let mut out = FileSegment { name: sp(s.name.clone()), frustum: None, cuboid: None, inertial: None };
+                let mut out = FileSegment {
+                    name: sp(s.name.clone()),
+                    frustum: None,
+                    cuboid: None,
+                    inertial: None,
+                };
                 match &s.mass {
                     MassSpec::None => {}
-                    MassSpec::Frustum { length, proximal_radius, distal_radius, density } => {
+                    MassSpec::Frustum {
+                        length,
+                        proximal_radius,
+                        distal_radius,
+                        density,
+                    } => {
                         out.frustum = Some(FileFrustum {
                             length_m: *length,
                             proximal_radius_m: *proximal_radius,
@@ -584,16 +743,32 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                             density_kg_m3: *density,
                         })
                     }
-                    MassSpec::Cuboid { length, width, depth, density } => {
-                        out.cuboid =
-                            Some(FileCuboid { length_m: *length, width_m: *width, depth_m: *depth, density_kg_m3: *density })
+                    MassSpec::Cuboid {
+                        length,
+                        width,
+                        depth,
+                        density,
+                    } => {
+                        out.cuboid = Some(FileCuboid {
+                            length_m: *length,
+                            width_m: *width,
+                            depth_m: *depth,
+                            density_kg_m3: *density,
+                        })
                     }
                     MassSpec::Explicit(p) => {
                         let i = p.inertia;
                         out.inertial = Some(FileInertial {
                             mass_kg: p.mass,
                             com_m: arr(&p.com),
-                            inertia_kg_m2: [i[(0, 0)], i[(1, 1)], i[(2, 2)], i[(0, 1)], i[(0, 2)], i[(1, 2)]],
+                            inertia_kg_m2: [
+                                i[(0, 0)],
+                                i[(1, 1)],
+                                i[(2, 2)],
+                                i[(0, 1)],
+                                i[(0, 2)],
+                                i[(1, 2)],
+                            ],
                         })
                     }
                 }
@@ -663,7 +838,11 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
             .skeleton
             .landmarks
             .iter()
-            .map(|l| FileLandmark { name: sp(l.name.clone()), segment: sp(l.segment.clone()), position_m: arr(&l.position) })
+            .map(|l| FileLandmark {
+                name: sp(l.name.clone()),
+                segment: sp(l.segment.clone()),
+                position_m: arr(&l.position),
+            })
             .collect(),
         mechanisms: model
             .mechanisms
@@ -679,7 +858,9 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                     springs: None,
                 };
                 match &m.kind {
-                    MechanismKind::Gravity(Gravity::Forearm(o)) => out.forearm = Some(sp(o.name().into())),
+                    MechanismKind::Gravity(Gravity::Forearm(o)) => {
+                        out.forearm = Some(sp(o.name().into()))
+                    }
                     MechanismKind::Gravity(Gravity::Vector(v)) => out.gravity_m_s2 = Some(arr(v)),
                     MechanismKind::JointViscoelastic(list) => {
                         out.springs = Some(
@@ -710,7 +891,10 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
             })
             .collect(),
     };
-    let body = toml::to_string_pretty(&f).map_err(|e| ModelError::File { location: Location::default(), message: e.to_string() })?;
+    let body = toml::to_string_pretty(&f).map_err(|e| ModelError::File {
+        location: Location::default(),
+        message: e.to_string(),
+    })?;
     Ok(format!(
         "# digitus model file (docs/model-format.md). SI units as the key names say;\n# angles in degrees; frames: X volar, Y proximal, Z radial (right hand).\n{body}"
     ))
@@ -725,9 +909,18 @@ pub fn write(model: &Model, path: &Path) -> Result<(), ModelError> {
 /// Write bytes to `path` through a temporary file in the same folder, so a
 /// reader never sees a half-written file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ModelError> {
-    let io = |source| ModelError::Io { path: path.to_path_buf(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+    let io = |source| ModelError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(|e| {
@@ -748,12 +941,15 @@ mod tests {
         let back = from_str(&text, None).unwrap_or_else(|e| panic!("{e}\n{text}"));
         let a = m.compile().unwrap_or_else(|e| panic!("{e}"));
         let b = back.compile().unwrap_or_else(|e| panic!("{e}"));
-        let q: Vec<Real> = (0..a.skeleton.n_coordinates()).map(|i| 0.1 * (i as Real).sin()).collect();
+        let q: Vec<Real> = (0..a.skeleton.n_coordinates())
+            .map(|i| 0.1 * (i as Real).sin())
+            .collect();
         let pa = a.skeleton.poses(&q).unwrap_or_else(|e| panic!("{e}"));
         let pb = b.skeleton.poses(&q).unwrap_or_else(|e| panic!("{e}"));
         for l in 0..a.skeleton.landmarks().len() {
             let l = digitus_body::LandmarkIndex(l);
-            let d = (a.skeleton.landmark_position(&pa, l) - b.skeleton.landmark_position(&pb, l)).norm();
+            let d = (a.skeleton.landmark_position(&pa, l) - b.skeleton.landmark_position(&pb, l))
+                .norm();
             assert!(d < 1e-12, "landmark moved by {d} m");
         }
         assert!((a.skeleton.total_mass() - b.skeleton.total_mass()).abs() < 1e-15);
@@ -789,10 +985,17 @@ mod tests {
 
     #[test]
     fn bad_values_are_errors() {
-        let e = err(&format!("{HEAD}[[segment]]\nname = \"a\"\n[segment.frustum]\nlength_m = -1\nproximal_radius_m = 0.01\ndistal_radius_m = 0.01\ndensity_kg_m3 = 1100\n"));
+        let e = err(&format!(
+            "{HEAD}[[segment]]\nname = \"a\"\n[segment.frustum]\nlength_m = -1\nproximal_radius_m = 0.01\ndistal_radius_m = 0.01\ndensity_kg_m3 = 1100\n"
+        ));
         assert!(e.contains("non-negative"), "{e}");
-        let e = err(&format!("{HEAD}[subject]\nhand_length_m = 0.5\nhand_breadth_m = 0.08\n"));
-        assert!(e.contains("hand length") && e.starts_with("hand.toml:5:"), "{e}");
+        let e = err(&format!(
+            "{HEAD}[subject]\nhand_length_m = 0.5\nhand_breadth_m = 0.08\n"
+        ));
+        assert!(
+            e.contains("hand length") && e.starts_with("hand.toml:5:"),
+            "{e}"
+        );
         let e = err("format = \"digitus-model\"\nversion = 7\nname = \"t\"\n");
         assert!(e.contains("version"), "{e}");
         let e = err(&format!("{HEAD}[[segment\n"));

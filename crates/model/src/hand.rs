@@ -29,8 +29,8 @@ use crate::model::Model;
 use crate::scale::Subject;
 use digitus_body::mass::HAND_DENSITY;
 use digitus_body::{
-    AxisMotion, AxisSpec, CoordinateSpec, CouplerSpec, JointSpec, LandmarkSpec, MassSpec, SegmentSpec,
-    SkeletonSpec,
+    AxisMotion, AxisSpec, CoordinateSpec, CouplerSpec, JointSpec, LandmarkSpec, MassSpec,
+    SegmentSpec, SkeletonSpec,
 };
 use digitus_math::function::Function;
 use digitus_math::{Iso3, Real, Rot3, Vec3, deg, pose};
@@ -51,8 +51,13 @@ pub const SEGMENT_SHARE: [[Real; 4]; 5] = [
 /// Buchholz et al. 1992 Table 5: thumb CMC and MCP 2-5 positions from the
 /// wrist centre as `(a, b)`: distal offset a·HL (negative = distal) and
 /// radial offset b·HB.
-pub const JOINT_POSITION: [(Real, Real); 5] =
-    [(-0.073, 0.196), (-0.447, 0.251), (-0.446, 0.0), (-0.409, -0.206), (-0.368, -0.402)];
+pub const JOINT_POSITION: [(Real, Real); 5] = [
+    (-0.073, 0.196),
+    (-0.447, 0.251),
+    (-0.446, 0.0),
+    (-0.409, -0.206),
+    (-0.368, -0.402),
+];
 
 /// Seed 001 Table 2 diameters [m] `[proximal phalanx (thumb: metacarpal),
 /// middle (proximal end), distal]` at its palm width 84.1 mm. The middle
@@ -85,10 +90,18 @@ pub const THUMB_RAY_ANGLE_DEG: Real = 40.0;
 /// damping B [N·m·s/rad] per finger (index..little):
 /// `[K_MCP, B_MCP, K_PIP, B_PIP, K_DIP, B_DIP, K_abd, B_abd]`.
 pub const TSAKONAS_2023_MEAN: [[Real; 8]; 4] = [
-    [0.03662, 0.001028, 0.01438, 0.0003939, 0.002904, 7.995e-05, 0.1154, 0.002948],
-    [0.03917, 0.001219, 0.01881, 0.0005465, 0.003253, 8.828e-05, 0.1218, 0.00355],
-    [0.02663, 0.0008123, 0.0126, 0.0003526, 0.002635, 6.869e-05, 0.09524, 0.002548],
-    [0.01375, 0.0004411, 0.005115, 0.0001291, 0.001817, 4.566e-05, 0.03852, 0.001084],
+    [
+        0.03662, 0.001028, 0.01438, 0.0003939, 0.002904, 7.995e-05, 0.1154, 0.002948,
+    ],
+    [
+        0.03917, 0.001219, 0.01881, 0.0005465, 0.003253, 8.828e-05, 0.1218, 0.00355,
+    ],
+    [
+        0.02663, 0.0008123, 0.0126, 0.0003526, 0.002635, 6.869e-05, 0.09524, 0.002548,
+    ],
+    [
+        0.01375, 0.0004411, 0.005115, 0.0001291, 0.001817, 4.566e-05, 0.03852, 0.001084,
+    ],
 ];
 
 /// DIP-PIP finger rhythm θ_DIP = ⅔ θ_PIP (Rijpkema & Girard 1991).
@@ -123,7 +136,10 @@ fn flexion() -> Vec3 {
 
 impl Builder {
     fn segment(&mut self, name: &str, mass: MassSpec) {
-        self.spec.segments.push(SegmentSpec { name: name.into(), mass });
+        self.spec.segments.push(SegmentSpec {
+            name: name.into(),
+            mass,
+        });
     }
     fn coordinate(&mut self, name: &str, range_deg: [Real; 2]) {
         self.spec.coordinates.push(CoordinateSpec {
@@ -156,10 +172,19 @@ impl Builder {
         });
     }
     fn landmark(&mut self, name: &str, segment: &str, position: Vec3) {
-        self.spec.landmarks.push(LandmarkSpec { name: name.into(), segment: segment.into(), position });
+        self.spec.landmarks.push(LandmarkSpec {
+            name: name.into(),
+            segment: segment.into(),
+            position,
+        });
     }
     fn spring(&mut self, coordinate: &str, k: Real, b: Real) {
-        self.springs.push(JointSpringDamper { coordinate: coordinate.into(), stiffness: k, damping: b, rest: 0.0 });
+        self.springs.push(JointSpringDamper {
+            coordinate: coordinate.into(),
+            stiffness: k,
+            damping: b,
+            rest: 0.0,
+        });
     }
 }
 
@@ -175,10 +200,17 @@ fn frustum(l: Real, d_prox: Real, d_dist: Real, breadth_scale: Real) -> MassSpec
 
 /// The default right hand for the reference subject (HL 182 mm, HB 85 mm).
 pub fn default_hand() -> Model {
-    let Subject { hand_length: hl, hand_breadth: hb } = Subject::REFERENCE;
+    let Subject {
+        hand_length: hl,
+        hand_breadth: hb,
+    } = Subject::REFERENCE;
     let ks = hb / SEED001_PALM_WIDTH;
     let palm_depth = SEED001_PALM_THICKNESS * ks;
-    let mut b = Builder { spec: SkeletonSpec::default(), springs: Vec::new(), couplers: Vec::new() };
+    let mut b = Builder {
+        spec: SkeletonSpec::default(),
+        springs: Vec::new(),
+        couplers: Vec::new(),
+    };
 
     // forearm (fixed) and carpals, wrist: flexion about Z then radial
     // deviation about the floating −X axis (ISB Z-X sequence)
@@ -186,16 +218,32 @@ pub fn default_hand() -> Model {
     let carpal_length = (-JOINT_POSITION[2].0 - SEGMENT_SHARE[2][3]) * hl;
     b.segment(
         "carpals",
-        MassSpec::Cuboid { length: carpal_length, width: SEED001_WRIST_WIDTH * ks, depth: palm_depth, density: HAND_DENSITY },
+        MassSpec::Cuboid {
+            length: carpal_length,
+            width: SEED001_WRIST_WIDTH * ks,
+            depth: palm_depth,
+            density: HAND_DENSITY,
+        },
     );
     b.coordinate("wrist_flex", range::WRIST_FLEX);
     b.coordinate("wrist_dev", range::WRIST_DEV);
-    b.joint("wrist", "forearm", "carpals", Iso3::identity(), &[("wrist_flex", flexion()), ("wrist_dev", -Vec3::x())]);
+    b.joint(
+        "wrist",
+        "forearm",
+        "carpals",
+        Iso3::identity(),
+        &[("wrist_flex", flexion()), ("wrist_dev", -Vec3::x())],
+    );
 
     // the wrist crease closes the hand length along the middle ray:
     // HL = crease..wrist centre + wrist centre..MCP3 + PP3 + MP3 + DP3
-    let middle_ray = -JOINT_POSITION[2].0 + SEGMENT_SHARE[2][0] + SEGMENT_SHARE[2][1] + SEGMENT_SHARE[2][2];
-    b.landmark("wrist_crease", "forearm", Vec3::new(0.0, (1.0 - middle_ray) * hl, 0.0));
+    let middle_ray =
+        -JOINT_POSITION[2].0 + SEGMENT_SHARE[2][0] + SEGMENT_SHARE[2][1] + SEGMENT_SHARE[2][2];
+    b.landmark(
+        "wrist_crease",
+        "forearm",
+        Vec3::new(0.0, (1.0 - middle_ray) * hl, 0.0),
+    );
 
     for d in 0..DIGITS.len() {
         let n = d + 1;
@@ -203,7 +251,12 @@ pub fn default_hand() -> Model {
         let (a, bb) = JOINT_POSITION[d];
         let diam = DIAMETER[d];
         let mcp_name = format!("mcp{n}");
-        let (meta, prox, mid, dist) = (format!("metacarpal{n}"), format!("proximal{n}"), format!("middle{n}"), format!("distal{n}"));
+        let (meta, prox, mid, dist) = (
+            format!("metacarpal{n}"),
+            format!("proximal{n}"),
+            format!("middle{n}"),
+            format!("distal{n}"),
+        );
         if d == 0 {
             // thumb: CMC1 universal (flexion across the palm, then palmar abduction)
             let cmc = Vec3::new(0.0, a * hl, bb * hb);
@@ -212,17 +265,32 @@ pub fn default_hand() -> Model {
             b.segment(&meta, frustum(mc, diam[0], diam[0], ks));
             b.coordinate("cmc1_flex", range::CMC1_FLEX);
             b.coordinate("cmc1_abd", range::CMC1_ABD);
-            b.joint("cmc1", "carpals", &meta, pose(cmc, orientation), &[("cmc1_flex", flexion()), ("cmc1_abd", -Vec3::x())]);
+            b.joint(
+                "cmc1",
+                "carpals",
+                &meta,
+                pose(cmc, orientation),
+                &[("cmc1_flex", flexion()), ("cmc1_abd", -Vec3::x())],
+            );
             b.segment(&prox, frustum(pp, diam[1], diam[1], ks));
             b.coordinate("mcp1_flex", range::MCP1_FLEX);
             b.coordinate("mcp1_abd", range::MCP_ABD);
-            b.joint(&mcp_name, &meta, &prox, pose(Vec3::new(0.0, -mc, 0.0), Rot3::identity()), &[
-                ("mcp1_flex", flexion()),
-                ("mcp1_abd", -Vec3::x()),
-            ]);
+            b.joint(
+                &mcp_name,
+                &meta,
+                &prox,
+                pose(Vec3::new(0.0, -mc, 0.0), Rot3::identity()),
+                &[("mcp1_flex", flexion()), ("mcp1_abd", -Vec3::x())],
+            );
             b.segment(&dist, frustum(dp, diam[2], diam[2], ks));
             b.coordinate("ip1_flex", range::IP1_FLEX);
-            b.joint("ip1", &prox, &dist, pose(Vec3::new(0.0, -pp, 0.0), Rot3::identity()), &[("ip1_flex", flexion())]);
+            b.joint(
+                "ip1",
+                &prox,
+                &dist,
+                pose(Vec3::new(0.0, -pp, 0.0), Rot3::identity()),
+                &[("ip1_flex", flexion())],
+            );
             b.landmark("fingertip1", &dist, Vec3::new(0.0, -dp, 0.0));
             continue;
         }
@@ -234,8 +302,22 @@ pub fn default_hand() -> Model {
         // rotation about X taking the metacarpal's −Y onto the ray direction
         let ray = -toward_wrist;
         let phi = (-ray.z).atan2(-ray.y);
-        b.segment(&meta, MassSpec::Cuboid { length: mc, width: 0.25 * hb, depth: palm_depth, density: HAND_DENSITY });
-        b.joint(&format!("cmc{n}"), "carpals", &meta, pose(cmc_pos, Rot3::from_axis_angle(&Vec3::x_axis(), phi)), &[]);
+        b.segment(
+            &meta,
+            MassSpec::Cuboid {
+                length: mc,
+                width: 0.25 * hb,
+                depth: palm_depth,
+                density: HAND_DENSITY,
+            },
+        );
+        b.joint(
+            &format!("cmc{n}"),
+            "carpals",
+            &meta,
+            pose(cmc_pos, Rot3::from_axis_angle(&Vec3::x_axis(), phi)),
+            &[],
+        );
         // MCP: flexion about Z, then abduction about the floating axis;
         // abduction is radial for index and middle, ulnar for ring and little
         let abd_axis = if d <= 2 { -Vec3::x() } else { Vec3::x() };
@@ -243,15 +325,33 @@ pub fn default_hand() -> Model {
         b.segment(&prox, frustum(pp, diam[0], diam[0], ks));
         b.coordinate(&flex, range::MCP_FLEX);
         b.coordinate(&abd, range::MCP_ABD);
-        b.joint(&mcp_name, &meta, &prox, pose(Vec3::new(0.0, -mc, 0.0), Rot3::identity()), &[(&flex, flexion()), (&abd, abd_axis)]);
+        b.joint(
+            &mcp_name,
+            &meta,
+            &prox,
+            pose(Vec3::new(0.0, -mc, 0.0), Rot3::identity()),
+            &[(&flex, flexion()), (&abd, abd_axis)],
+        );
         let pip = format!("pip{n}_flex");
         b.segment(&mid, frustum(mp, diam[1], diam[2], ks));
         b.coordinate(&pip, range::PIP_FLEX);
-        b.joint(&format!("pip{n}"), &prox, &mid, pose(Vec3::new(0.0, -pp, 0.0), Rot3::identity()), &[(&pip, flexion())]);
+        b.joint(
+            &format!("pip{n}"),
+            &prox,
+            &mid,
+            pose(Vec3::new(0.0, -pp, 0.0), Rot3::identity()),
+            &[(&pip, flexion())],
+        );
         let dip = format!("dip{n}_flex");
         b.segment(&dist, frustum(dp, diam[2], diam[2], ks));
         b.coordinate(&dip, range::DIP_FLEX);
-        b.joint(&format!("dip{n}"), &mid, &dist, pose(Vec3::new(0.0, -mp, 0.0), Rot3::identity()), &[(&dip, flexion())]);
+        b.joint(
+            &format!("dip{n}"),
+            &mid,
+            &dist,
+            pose(Vec3::new(0.0, -mp, 0.0), Rot3::identity()),
+            &[(&dip, flexion())],
+        );
         b.landmark(&format!("fingertip{n}"), &dist, Vec3::new(0.0, -dp, 0.0));
 
         let t = TSAKONAS_2023_MEAN[d - 1];
@@ -263,7 +363,10 @@ pub fn default_hand() -> Model {
             name: format!("dip{n}_pip{n}"),
             dependent: dip.clone(),
             independent: pip.clone(),
-            function: Function::Linear { slope: DIP_PIP_RATIO, intercept: 0.0 },
+            function: Function::Linear {
+                slope: DIP_PIP_RATIO,
+                intercept: 0.0,
+            },
         });
     }
 
@@ -272,9 +375,21 @@ pub fn default_hand() -> Model {
         subject: Some(Subject::REFERENCE),
         skeleton: b.spec,
         mechanisms: vec![
-            Mechanism { name: "gravity".into(), enabled: true, kind: MechanismKind::Gravity(Gravity::Forearm(ForearmOrientation::Pronated)) },
-            Mechanism { name: "joint_viscoelasticity".into(), enabled: false, kind: MechanismKind::JointViscoelastic(b.springs) },
-            Mechanism { name: "finger_rhythm".into(), enabled: false, kind: MechanismKind::CoordinateCoupling(b.couplers) },
+            Mechanism {
+                name: "gravity".into(),
+                enabled: true,
+                kind: MechanismKind::Gravity(Gravity::Forearm(ForearmOrientation::Pronated)),
+            },
+            Mechanism {
+                name: "joint_viscoelasticity".into(),
+                enabled: false,
+                kind: MechanismKind::JointViscoelastic(b.springs),
+            },
+            Mechanism {
+                name: "finger_rhythm".into(),
+                enabled: false,
+                kind: MechanismKind::CoordinateCoupling(b.couplers),
+            },
         ],
     }
 }
@@ -296,11 +411,27 @@ mod tests {
         let s = &c.skeleton;
         assert_eq!(s.segments().len(), 21);
         assert_eq!(s.n_coordinates(), 23);
-        for name in ["forearm", "carpals", "metacarpal5", "proximal1", "middle2", "distal5"] {
+        for name in [
+            "forearm",
+            "carpals",
+            "metacarpal5",
+            "proximal1",
+            "middle2",
+            "distal5",
+        ] {
             assert!(s.segment(name).is_some(), "{name}");
         }
         assert!(s.segment("middle1").is_none());
-        for name in ["wrist_flex", "wrist_dev", "cmc1_flex", "cmc1_abd", "mcp1_abd", "ip1_flex", "pip5_flex", "dip2_flex"] {
+        for name in [
+            "wrist_flex",
+            "wrist_dev",
+            "cmc1_flex",
+            "cmc1_abd",
+            "mcp1_abd",
+            "ip1_flex",
+            "pip5_flex",
+            "dip2_flex",
+        ] {
             assert!(s.coordinate(name).is_some(), "{name}");
         }
     }
@@ -319,6 +450,9 @@ mod tests {
         let mut q = q0;
         q[s.coordinate("mcp2_abd").map(|c| c.index()).unwrap_or(0)] = 0.2;
         let p = s.landmark_position(&s.poses(&q).unwrap_or_else(|e| panic!("{e}")), tip);
-        assert!(p.z > p0.z + 0.005, "index abduction moves the tip radial (+Z)");
+        assert!(
+            p.z > p0.z + 0.005,
+            "index abduction moves the tip radial (+Z)"
+        );
     }
 }

@@ -23,7 +23,8 @@ mod model;
 mod scale;
 
 pub use error::ModelError;
-pub use mechanism::{ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind, STANDARD_GRAVITY};
+pub use mechanism::{
+    ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind, STANDARD_GRAVITY,
+};
 pub use model::{CompiledModel, Model};
 pub use scale::{Subject, scale_model};
-

@@ -58,7 +58,9 @@ impl Gravity {
     pub fn vector(&self) -> Vec3 {
         match *self {
             Gravity::Forearm(ForearmOrientation::Pronated) => Vec3::new(STANDARD_GRAVITY, 0.0, 0.0),
-            Gravity::Forearm(ForearmOrientation::Supinated) => Vec3::new(-STANDARD_GRAVITY, 0.0, 0.0),
+            Gravity::Forearm(ForearmOrientation::Supinated) => {
+                Vec3::new(-STANDARD_GRAVITY, 0.0, 0.0)
+            }
             Gravity::Forearm(ForearmOrientation::Neutral) => Vec3::new(0.0, 0.0, -STANDARD_GRAVITY),
             Gravity::Vector(g) => g,
         }

@@ -48,11 +48,15 @@ impl Model {
     /// Switch a mechanism on or off; errors list the known names.
     pub fn set_enabled(&mut self, name: &str, enabled: bool) -> Result<(), ModelError> {
         let known: Vec<String> = self.mechanisms.iter().map(|m| m.name.clone()).collect();
-        let m = self.mechanisms.iter_mut().find(|m| m.name == name).ok_or_else(|| ModelError::Mechanism {
-            location: Location::default(),
-            mechanism: name.to_string(),
-            message: format!("no such mechanism; the model has: {}", known.join(", ")),
-        })?;
+        let m = self
+            .mechanisms
+            .iter_mut()
+            .find(|m| m.name == name)
+            .ok_or_else(|| ModelError::Mechanism {
+                location: Location::default(),
+                mechanism: name.to_string(),
+                message: format!("no such mechanism; the model has: {}", known.join(", ")),
+            })?;
         m.enabled = enabled;
         Ok(())
     }
@@ -76,8 +80,11 @@ impl Model {
     /// Validate and compile.
     pub fn compile(&self) -> Result<CompiledModel, ModelError> {
         self.check_mechanisms()?;
-        let skeleton = Skeleton::new(self.skeleton_spec())
-            .map_err(|source| ModelError::Skeleton { location: Location::default(), source })?;
+        let skeleton =
+            Skeleton::new(self.skeleton_spec()).map_err(|source| ModelError::Skeleton {
+                location: Location::default(),
+                source: Box::new(source),
+            })?;
         let mut gravity = Vec3::zeros();
         let mut springs = Vec::new();
         for m in self.mechanisms.iter().filter(|m| m.enabled) {
@@ -86,15 +93,27 @@ impl Model {
                 MechanismKind::JointViscoelastic(list) => {
                     for s in list {
                         let coordinate = skeleton.coordinate(&s.coordinate).ok_or_else(|| {
-                            mechanism_error(&m.name, format!("unknown coordinate '{}'", s.coordinate))
+                            mechanism_error(
+                                &m.name,
+                                format!("unknown coordinate '{}'", s.coordinate),
+                            )
                         })?;
-                        springs.push(CompiledSpring { coordinate, stiffness: s.stiffness, damping: s.damping, rest: s.rest });
+                        springs.push(CompiledSpring {
+                            coordinate,
+                            stiffness: s.stiffness,
+                            damping: s.damping,
+                            rest: s.rest,
+                        });
                     }
                 }
                 MechanismKind::CoordinateCoupling(_) => {}
             }
         }
-        Ok(CompiledModel { skeleton, gravity, springs })
+        Ok(CompiledModel {
+            skeleton,
+            gravity,
+            springs,
+        })
     }
 
     /// Names unique, parameters finite and physical, references resolvable
@@ -112,13 +131,29 @@ impl Model {
                 }
                 MechanismKind::JointViscoelastic(list) => {
                     for s in list {
-                        if !self.skeleton.coordinates.iter().any(|c| c.name == s.coordinate) {
-                            return Err(mechanism_error(&m.name, format!("unknown coordinate '{}'", s.coordinate)));
-                        }
-                        if !(s.stiffness.is_finite() && s.stiffness >= 0.0 && s.damping.is_finite() && s.damping >= 0.0 && s.rest.is_finite()) {
+                        if !self
+                            .skeleton
+                            .coordinates
+                            .iter()
+                            .any(|c| c.name == s.coordinate)
+                        {
                             return Err(mechanism_error(
                                 &m.name,
-                                format!("coordinate '{}': stiffness and damping must be finite and >= 0", s.coordinate),
+                                format!("unknown coordinate '{}'", s.coordinate),
+                            ));
+                        }
+                        if !(s.stiffness.is_finite()
+                            && s.stiffness >= 0.0
+                            && s.damping.is_finite()
+                            && s.damping >= 0.0
+                            && s.rest.is_finite())
+                        {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!(
+                                    "coordinate '{}': stiffness and damping must be finite and >= 0",
+                                    s.coordinate
+                                ),
                             ));
                         }
                     }
@@ -131,7 +166,11 @@ impl Model {
 }
 
 fn mechanism_error(name: &str, message: String) -> ModelError {
-    ModelError::Mechanism { location: Location::default(), mechanism: name.to_string(), message }
+    ModelError::Mechanism {
+        location: Location::default(),
+        mechanism: name.to_string(),
+        message,
+    }
 }
 
 impl CompiledModel {
@@ -148,16 +187,29 @@ impl CompiledModel {
 
     /// Forward dynamics with gravity and passive joint forces plus the
     /// applied generalised forces `tau`.
-    pub fn accelerations(&self, q: &[Real], qdot: &[Real], tau: &[Real]) -> Result<Vec<Real>, BodyError> {
+    pub fn accelerations(
+        &self,
+        q: &[Real],
+        qdot: &[Real],
+        tau: &[Real],
+    ) -> Result<Vec<Real>, BodyError> {
         let passive = self.passive_forces(q, qdot);
         let total: Vec<Real> = tau.iter().zip(&passive).map(|(a, b)| a + b).collect();
-        Ok(self.skeleton.forward_dynamics(q, qdot, &total, &self.gravity)?.qddot)
+        Ok(self
+            .skeleton
+            .forward_dynamics(q, qdot, &total, &self.gravity)?
+            .qddot)
     }
 
     /// Segment index by name, with an error listing the known names.
     pub fn segment(&self, name: &str) -> Result<SegmentIndex, String> {
         self.skeleton.segment(name).ok_or_else(|| {
-            let names: Vec<&str> = self.skeleton.segments().iter().map(|s| s.name.as_str()).collect();
+            let names: Vec<&str> = self
+                .skeleton
+                .segments()
+                .iter()
+                .map(|s| s.name.as_str())
+                .collect();
             format!("unknown segment '{name}'{}", suggestion(name, &names))
         })
     }
@@ -165,7 +217,12 @@ impl CompiledModel {
     /// Coordinate index by name, with an error naming the closest match.
     pub fn coordinate(&self, name: &str) -> Result<CoordinateIndex, String> {
         self.skeleton.coordinate(name).ok_or_else(|| {
-            let names: Vec<&str> = self.skeleton.coordinates().iter().map(|c| c.name.as_str()).collect();
+            let names: Vec<&str> = self
+                .skeleton
+                .coordinates()
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect();
             format!("unknown coordinate '{name}'{}", suggestion(name, &names))
         })
     }

@@ -37,13 +37,19 @@ pub const HAND_BREADTH_RANGE: [Real; 2] = [0.050, 0.150];
 
 impl Subject {
     /// The 50th-percentile male of seed 003: HL 182 mm, HB 85 mm.
-    pub const REFERENCE: Subject = Subject { hand_length: 0.182, hand_breadth: 0.085 };
+    pub const REFERENCE: Subject = Subject {
+        hand_length: 0.182,
+        hand_breadth: 0.085,
+    };
 
     /// A validated subject: HL in 100-300 mm, HB in 50-150 mm.
     pub fn new(hand_length: Real, hand_breadth: Real) -> Result<Subject, ModelError> {
         let check = |what: &str, v: Real, [lo, hi]: [Real; 2]| {
             if !v.is_finite() || v <= 0.0 {
-                return Err(ModelError::Subject(format!("{what} must be a positive number of millimetres, got {} mm", v * 1e3)));
+                return Err(ModelError::Subject(format!(
+                    "{what} must be a positive number of millimetres, got {} mm",
+                    v * 1e3
+                )));
             }
             if v < lo || v > hi {
                 return Err(ModelError::Subject(format!(
@@ -57,7 +63,10 @@ impl Subject {
         };
         check("hand length", hand_length, HAND_LENGTH_RANGE)?;
         check("hand breadth", hand_breadth, HAND_BREADTH_RANGE)?;
-        Ok(Subject { hand_length, hand_breadth })
+        Ok(Subject {
+            hand_length,
+            hand_breadth,
+        })
     }
 }
 
@@ -111,7 +120,12 @@ pub fn scale_model(model: &Model, subject: Subject) -> Result<Model, ModelError>
     let sl = subject.hand_length / reference.hand_length;
     let sb = subject.hand_breadth / reference.hand_breadth;
     let s = Vec3::new(sb, sl, sb);
-    let factor: HashMap<String, Vec3> = model.skeleton.segments.iter().map(|seg| (seg.name.clone(), s)).collect();
+    let factor: HashMap<String, Vec3> = model
+        .skeleton
+        .segments
+        .iter()
+        .map(|seg| (seg.name.clone(), s))
+        .collect();
     let mut out = model.clone();
     out.skeleton = scale_spec(&model.skeleton, &factor);
     out.subject = Some(subject);

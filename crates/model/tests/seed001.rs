@@ -31,7 +31,10 @@ fn frustum_formula_reproduces_seed001_table2_masses() {
     for (name, l, dp, dd, mass_g, ixx, iyy) in TABLE2 {
         let p = MassProperties::frustum(l * 1e-2, dp * 0.5e-2, dd * 0.5e-2, 1100.0);
         let m = p.mass * 1e3;
-        assert!((m - mass_g).abs() / mass_g < 0.03, "{name}: {m:.2} g vs {mass_g} g");
+        assert!(
+            (m - mass_g).abs() / mass_g < 0.03,
+            "{name}: {m:.2} g vs {mass_g} g"
+        );
         if dp == dd {
             let k = mass_g / m; // same shape, their mass
             let i_long = p.inertia[(1, 1)] * 1e7 * k;
@@ -42,10 +45,16 @@ fn frustum_formula_reproduces_seed001_table2_masses() {
             // index proximal phalanx's I_yy = 59.82 where m(3r² + L²)/12 =
             // 56.48. Every other cylinder cell matches to 0.2 %.
             if name != "proximal1" {
-                assert!((i_long - ixx).abs() / ixx < 0.005, "{name}: I_long {i_long:.3} vs {ixx}");
+                assert!(
+                    (i_long - ixx).abs() / ixx < 0.005,
+                    "{name}: I_long {i_long:.3} vs {ixx}"
+                );
             }
             if name != "proximal2" {
-                assert!((i_trans - iyy).abs() / iyy < 0.005, "{name}: I_trans {i_trans:.3} vs {iyy}");
+                assert!(
+                    (i_trans - iyy).abs() / iyy < 0.005,
+                    "{name}: I_trans {i_trans:.3} vs {iyy}"
+                );
             }
         }
     }
@@ -56,17 +65,36 @@ fn default_hand_masses_are_of_seed001_magnitude() {
     // The default hand has seed 003's (shorter) segment lengths, so masses
     // differ; the same order of magnitude is required (docs/validation.md
     // tabulates the differences).
-    let c = hand::default_hand().compile().unwrap_or_else(|e| panic!("{e}"));
+    let c = hand::default_hand()
+        .compile()
+        .unwrap_or_else(|e| panic!("{e}"));
     for (name, _, _, _, mass_g, _, _) in TABLE2 {
         let s = c.skeleton.segment(name).unwrap_or_else(|| panic!("{name}"));
         let m = c.skeleton.mass_properties(SegmentIndex(s.index())).mass * 1e3;
         let ratio = m / mass_g;
-        assert!((1.0 / 3.0..3.0).contains(&ratio), "{name}: {m:.2} g vs seed 001 {mass_g} g");
+        assert!(
+            (1.0 / 3.0..3.0).contains(&ratio),
+            "{name}: {m:.2} g vs seed 001 {mass_g} g"
+        );
     }
     // palm (carpals + metacarpals 2-5) against seed 001 Table 3's 181 g
-    let palm: f64 = ["carpals", "metacarpal2", "metacarpal3", "metacarpal4", "metacarpal5"]
-        .iter()
-        .map(|n| c.skeleton.mass_properties(c.skeleton.segment(n).unwrap_or_else(|| panic!("{n}"))).mass * 1e3)
-        .sum();
-    assert!((palm / 181.0 - 1.0).abs() < 0.35, "palm {palm:.1} g vs 181 g");
+    let palm: f64 = [
+        "carpals",
+        "metacarpal2",
+        "metacarpal3",
+        "metacarpal4",
+        "metacarpal5",
+    ]
+    .iter()
+    .map(|n| {
+        c.skeleton
+            .mass_properties(c.skeleton.segment(n).unwrap_or_else(|| panic!("{n}")))
+            .mass
+            * 1e3
+    })
+    .sum();
+    assert!(
+        (palm / 181.0 - 1.0).abs() < 0.35,
+        "palm {palm:.1} g vs 181 g"
+    );
 }

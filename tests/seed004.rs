@@ -136,13 +136,19 @@ const L31: Real = 0.0161;
 /// MDH frames 1..=5 and the fingertip of seed 004 Table 1 / eq. 1, in the
 /// MDH base frame R_0. `th` = [CMC f/e, MCP ab/ad, MCP f/e, PIP f/e, DIP f/e].
 fn mdh_chain(th: &[Real]) -> ([Matrix4<Real>; 5], Vector4<Real>) {
+    mdh_chain_with([L01, L11, L21, L31], th)
+}
+
+/// [`mdh_chain`] for given lengths `[L01, L11, L21, L31]` [m].
+fn mdh_chain_with(l: [Real; 4], th: &[Real]) -> ([Matrix4<Real>; 5], Vector4<Real>) {
+    let [l01, l11, l21, l31] = l;
     // (α_{i-1}, a_{i-1}, d_i) of Table 1
     let table = [
         (FRAC_PI_2, 0.0, 0.0),
-        (-FRAC_PI_2, L01, 0.0),
+        (-FRAC_PI_2, l01, 0.0),
         (FRAC_PI_2, 0.0, 0.0),
-        (0.0, L11, 0.0),
-        (0.0, L21, 0.0),
+        (0.0, l11, 0.0),
+        (0.0, l21, 0.0),
     ];
     let mut t = Matrix4::identity();
     let mut frames = [Matrix4::identity(); 5];
@@ -151,7 +157,7 @@ fn mdh_chain(th: &[Real]) -> ([Matrix4<Real>; 5], Vector4<Real>) {
         frames[i] = t;
     }
     // ⁵T_ft: the fingertip at a = L31 along x of frame 5
-    let tip = t * Vector4::new(L31, 0.0, 0.0, 1.0);
+    let tip = t * Vector4::new(l31, 0.0, 0.0, 1.0);
     (frames, tip)
 }
 
@@ -883,4 +889,56 @@ fn coupler_folds_dependent_torque() {
         }
     }
     eprintln!("coupler: worst relative error {worst:e}");
+}
+
+/// The default digitus hand's index finger against the MDH chain with the
+/// hand's own segment lengths: CMC 2 is fixed in digitus (θ₁ = 0) and digitus
+/// orders the MCP axes flexion-then-abduction (ISB) where Table 1 orders
+/// abduction-then-flexion, so the two agree for MCP abduction 0 and any MCP,
+/// PIP and DIP flexion; fingertips to 1e-12 m over 200 random postures.
+#[test]
+fn mdh_fingertip_matches_default_hand_index_finger() {
+    let hand = digitus_model::hand::default_hand()
+        .compile()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let s = &hand.skeleton;
+    let idx = |n: &str| s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index();
+    let seg = |n: &str| s.segment(n).unwrap_or_else(|| panic!("{n}"));
+    let q0 = s.default_q();
+    let p0 = s.poses(&q0).unwrap_or_else(|e| panic!("{e}"));
+    // segment lengths measured as joint-to-joint distances of the tree
+    let at = |p: &digitus_body::Poses, n: &str| s.segment_pose(p, seg(n)).translation.vector;
+    let tip = s
+        .landmark("fingertip2")
+        .unwrap_or_else(|| panic!("fingertip2"));
+    let lengths = [
+        (at(&p0, "proximal2") - at(&p0, "metacarpal2")).norm(),
+        (at(&p0, "middle2") - at(&p0, "proximal2")).norm(),
+        (at(&p0, "distal2") - at(&p0, "middle2")).norm(),
+        (s.landmark_position(&p0, tip) - at(&p0, "distal2")).norm(),
+    ];
+    // R_0 in the metacarpal frame: origin at CMC 2, x distal (−Y), y = −Z,
+    // z volar (+X), so that MDH θ₃ is digitus flexion about +Z
+    let r0 = Rot3::from_matrix_unchecked(Mat3::new(0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, -1.0, 0.0));
+    let x_meta = s.segment_pose(&p0, seg("metacarpal2"));
+    let base = x_meta * pose(Vec3::zeros(), r0);
+    let mut rng = ChaCha8Rng::seed_from_u64(2004);
+    let mut worst: Real = 0.0;
+    for _ in 0..200 {
+        let (mcp, pip, dip) = (
+            rng.random_range(-0.7..1.5),
+            rng.random_range(0.0..1.7),
+            rng.random_range(0.0..1.3),
+        );
+        let mut q = q0.clone();
+        q[idx("mcp2_flex")] = mcp;
+        q[idx("pip2_flex")] = pip;
+        q[idx("dip2_flex")] = dip;
+        let p = s.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+        let tree = s.landmark_position(&p, tip);
+        let (_, t) = mdh_chain_with(lengths, &[0.0, 0.0, mcp, pip, dip]);
+        let mdh_tip = base * nalgebra::Point3::new(t[0], t[1], t[2]);
+        worst = worst.max((tree - mdh_tip.coords).norm());
+    }
+    assert!(worst < 1e-12, "worst fingertip difference {worst} m");
 }
