@@ -189,10 +189,12 @@ pub fn posture(model: &CompiledModel, set: &[String]) -> Result<Vec<f64>> {
         };
         let [lo, hi] = spec.range;
         if si < lo - 1e-12 || si > hi + 1e-12 {
+            // print the range with at most 4 decimals
+            let short = |x: f64| ((x * scale) * 1e4).round() / 1e4;
             bail!(
-                "--set '{item}': impossible posture: {name} = {v} {unit} is outside its range [{:.4}, {:.4}] {unit}",
-                lo * scale,
-                hi * scale
+                "--set '{item}': impossible posture: {name} = {v} {unit} is outside its range [{}, {}] {unit}",
+                short(lo),
+                short(hi)
             );
         }
         q[c.index()] = si;

@@ -38,12 +38,12 @@ pub enum ModelError {
         message: String,
     },
     /// The model is not a valid skeleton (names, tree, values).
-    #[error("{location}{source}")]
+    #[error("{location}{error}")]
     Skeleton {
         /// Where, if known.
         location: Location,
         /// The skeleton error.
-        source: Box<digitus_body::BodyError>,
+        error: Box<digitus_body::BodyError>,
     },
     /// A mechanism refers to something that does not exist or has bad values.
     #[error("{location}mechanism '{mechanism}': {message}")]
@@ -59,11 +59,11 @@ pub enum ModelError {
     #[error("{0}")]
     Subject(String),
     /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: PathBuf,
         /// The I/O error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
 }

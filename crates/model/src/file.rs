@@ -646,11 +646,11 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
     };
     // validate the whole model now, placing skeleton errors on their line
     model.compile().map_err(|e| match e {
-        ModelError::Skeleton { source, .. } => {
-            let span = element_of(&source).and_then(|(k, i, f)| spans.find(k, i, f));
+        ModelError::Skeleton { error, .. } => {
+            let span = element_of(&error).and_then(|(k, i, f)| spans.find(k, i, f));
             ModelError::Skeleton {
                 location: src.at(span),
-                source,
+                error,
             }
         }
         ModelError::Mechanism {
@@ -683,9 +683,9 @@ fn element_of(e: &BodyError) -> Option<(ElementKind, usize, &'static str)> {
 
 /// Read a model file.
 pub fn read(path: &Path) -> Result<Model, ModelError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| ModelError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     from_str(&text, Some(path))
 }
@@ -909,9 +909,9 @@ pub fn write(model: &Model, path: &Path) -> Result<(), ModelError> {
 /// Write bytes to `path` through a temporary file in the same folder, so a
 /// reader never sees a half-written file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ModelError> {
-    let io = |source| ModelError::Io {
+    let io = |error| ModelError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let dir = path
         .parent()

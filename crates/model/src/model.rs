@@ -81,9 +81,9 @@ impl Model {
     pub fn compile(&self) -> Result<CompiledModel, ModelError> {
         self.check_mechanisms()?;
         let skeleton =
-            Skeleton::new(self.skeleton_spec()).map_err(|source| ModelError::Skeleton {
+            Skeleton::new(self.skeleton_spec()).map_err(|e| ModelError::Skeleton {
                 location: Location::default(),
-                source: Box::new(source),
+                error: Box::new(e),
             })?;
         let mut gravity = Vec3::zeros();
         let mut springs = Vec::new();

@@ -34,12 +34,12 @@ pub enum UrdfError {
     },
     /// An error in the contents of a file read by
     /// [`from_urdf_file`](crate::from_urdf_file).
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     File {
         /// The file.
         path: PathBuf,
         /// What went wrong in it.
-        source: Box<UrdfError>,
+        error: Box<UrdfError>,
     },
     /// A URDF that parses but does not describe a valid tree: unknown or
     /// duplicate names, a link with two parent joints, several roots,
@@ -73,7 +73,7 @@ impl UrdfError {
     /// for every other variant).
     pub fn inner(&self) -> &UrdfError {
         match self {
-            UrdfError::File { source, .. } => source.inner(),
+            UrdfError::File { error, .. } => error.inner(),
             other => other,
         }
     }

@@ -72,7 +72,7 @@ pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<SkeletonSpec, UrdfError>
     })?;
     from_urdf(&text).map_err(|e| UrdfError::File {
         path: path.to_path_buf(),
-        source: Box::new(e),
+        error: Box::new(e),
     })
 }
 
