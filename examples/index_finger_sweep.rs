@@ -11,11 +11,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = scale_model(&hand::default_hand(), Subject::new(0.210, 0.096)?)?;
     let compiled = model.compile()?;
     let s = &compiled.skeleton;
-    let index = |name: &str| s.coordinate(name).map(|c| c.index()).ok_or(format!("no {name}"));
+    let index = |name: &str| {
+        s.coordinate(name)
+            .map(|c| c.index())
+            .ok_or(format!("no {name}"))
+    };
     let (mcp, pip) = (index("mcp2_flex")?, index("pip2_flex")?);
     let tip = s.landmark("fingertip2").ok_or("no fingertip2")?;
     let zero = vec![0.0; s.n_coordinates()];
-    println!("{:>8} {:>8} {:>26} {:>22}", "MCP deg", "PIP deg", "fingertip [mm] (x, y, z)", "gravity MCP, PIP [N·mm]");
+    println!(
+        "{:>8} {:>8} {:>26} {:>22}",
+        "MCP deg", "PIP deg", "fingertip [mm] (x, y, z)", "gravity MCP, PIP [N·mm]"
+    );
     for step in 0..=6 {
         let mut q = s.default_q();
         q[mcp] = (15.0 * step as f64).to_radians();

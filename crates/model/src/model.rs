@@ -80,11 +80,10 @@ impl Model {
     /// Validate and compile.
     pub fn compile(&self) -> Result<CompiledModel, ModelError> {
         self.check_mechanisms()?;
-        let skeleton =
-            Skeleton::new(self.skeleton_spec()).map_err(|e| ModelError::Skeleton {
-                location: Location::default(),
-                error: Box::new(e),
-            })?;
+        let skeleton = Skeleton::new(self.skeleton_spec()).map_err(|e| ModelError::Skeleton {
+            location: Location::default(),
+            error: Box::new(e),
+        })?;
         let mut gravity = Vec3::zeros();
         let mut springs = Vec::new();
         for m in self.mechanisms.iter().filter(|m| m.enabled) {
