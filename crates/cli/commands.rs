@@ -159,7 +159,8 @@ fn scale_report(model: &CompiledModel, subject: Subject, messages: Vec<String>) 
 }
 
 /// The posture from `--set NAME=VALUE` on top of the defaults; values in
-/// degrees (metres for translational coordinates), checked against ranges.
+/// degrees (metres for translational coordinates), checked against the
+/// ranges of clamped coordinates.
 pub fn posture(model: &CompiledModel, set: &[String]) -> Result<Vec<f64>> {
     let sk = &model.skeleton;
     let mut q = sk.default_q();
@@ -188,7 +189,7 @@ pub fn posture(model: &CompiledModel, set: &[String]) -> Result<Vec<f64>> {
             AxisMotion::Translation => (v, "m", 1.0),
         };
         let [lo, hi] = spec.range;
-        if si < lo - 1e-12 || si > hi + 1e-12 {
+        if spec.clamped && (si < lo - 1e-12 || si > hi + 1e-12) {
             // print the range with at most 4 decimals
             let short = |x: f64| ((x * scale) * 1e4).round() / 1e4;
             bail!(
