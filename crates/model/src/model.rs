@@ -200,31 +200,27 @@ impl CompiledModel {
             .qddot)
     }
 
-    /// Segment index by name, with an error listing the known names.
+    /// Segment index by name, with an error naming the closest match.
     pub fn segment(&self, name: &str) -> Result<SegmentIndex, String> {
-        self.skeleton.segment(name).ok_or_else(|| {
-            let names: Vec<&str> = self
-                .skeleton
-                .segments()
-                .iter()
-                .map(|s| s.name.as_str())
-                .collect();
-            format!("unknown segment '{name}'{}", suggestion(name, &names))
-        })
+        let names = self.skeleton.segments().iter().map(|s| s.name.as_str());
+        self.skeleton
+            .segment(name)
+            .ok_or_else(|| unknown("segment", name, names))
     }
 
     /// Coordinate index by name, with an error naming the closest match.
     pub fn coordinate(&self, name: &str) -> Result<CoordinateIndex, String> {
-        self.skeleton.coordinate(name).ok_or_else(|| {
-            let names: Vec<&str> = self
-                .skeleton
-                .coordinates()
-                .iter()
-                .map(|c| c.name.as_str())
-                .collect();
-            format!("unknown coordinate '{name}'{}", suggestion(name, &names))
-        })
+        let names = self.skeleton.coordinates().iter().map(|c| c.name.as_str());
+        self.skeleton
+            .coordinate(name)
+            .ok_or_else(|| unknown("coordinate", name, names))
     }
+}
+
+/// "unknown WHAT 'name', did you mean 'x'?"
+fn unknown<'a>(what: &str, name: &str, known: impl Iterator<Item = &'a str>) -> String {
+    let known: Vec<&str> = known.collect();
+    format!("unknown {what} '{name}'{}", suggestion(name, &known))
 }
 
 /// ", did you mean 'x'?" for the closest known name (edit distance ≤ 3).
