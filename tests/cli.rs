@@ -215,12 +215,143 @@ fn urdf_round_trip_through_the_cli_keeps_kinematics() {
 
 #[test]
 fn every_command_has_help() {
-    for cmd in ["scale", "kinematics", "export-urdf", "import-urdf"] {
-        let out = digitus(&[cmd, "--help"]);
-        assert!(out.status.success(), "{cmd} --help");
+    for cmd in [
+        &["scale"][..],
+        &["kinematics"],
+        &["export-urdf"],
+        &["import-urdf"],
+        &["moment-arms"],
+        &["path", "probe"],
+    ] {
+        let mut args = cmd.to_vec();
+        args.push("--help");
+        let out = digitus(&args);
+        assert!(out.status.success(), "{cmd:?} --help");
         assert!(
             String::from_utf8_lossy(&out.stdout).contains("--json"),
-            "{cmd} --help lists --json"
+            "{cmd:?} --help lists --json"
         );
     }
+}
+
+/// The default hand with an index flexor appended: a via point on the
+/// metacarpal 8 mm volar of the MCP centre and one on the proximal phalanx
+/// 8 mm volar, 10 mm distal.
+fn model_with_flexor(dir: &std::path::Path) -> PathBuf {
+    let base = dir.join("hand.toml");
+    let b = base.to_string_lossy().to_string();
+    json(&[
+        "scale",
+        "--hand-length",
+        "182",
+        "--hand-breadth",
+        "85",
+        "--out",
+        &b,
+        "--json",
+    ]);
+    let mut text = std::fs::read_to_string(&base).unwrap_or_else(|e| panic!("{e}"));
+    // metacarpal 2 length 0.3482 HL: the MCP centre is at y = −0.0633724
+    text.push_str(
+        "\n[[muscle]]\nname = \"FLEX2\"\n\
+         [[muscle.point]]\nsegment = \"metacarpal2\"\nposition_m = [0.008, -0.03, 0.0]\n\
+         [[muscle.point]]\nsegment = \"metacarpal2\"\nposition_m = [0.008, -0.0633724, 0.0]\n\
+         [[muscle.point]]\nsegment = \"proximal2\"\nposition_m = [0.008, -0.010, 0.0]\n",
+    );
+    let path = dir.join("flexor.toml");
+    std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    path
+}
+
+#[test]
+fn moment_arms_of_a_via_point_flexor_match_the_closed_form() {
+    // rotating p2 about the MCP axis u through the joint centre:
+    // L = |p2 − p1|, r = −dL/dθ = −u·(p1 × p2)/L with p1, p2 relative to the
+    // centre in the proximal phalanx's (flexed) frame
+    let d = temp_dir("moment-arms");
+    let model = model_with_flexor(&d);
+    let m = model.to_string_lossy().to_string();
+    let v = json(&[
+        "moment-arms",
+        "--model",
+        &m,
+        "--muscle",
+        "FLEX2",
+        "--coordinate",
+        "mcp2_flex",
+        "--range",
+        "0:90:31",
+        "--json",
+    ]);
+    let angles = v["angles_deg"].as_array().unwrap_or_else(|| panic!("{v}"));
+    assert_eq!(angles.len(), 31);
+    for (i, a) in angles.iter().enumerate() {
+        let t = a.as_f64().unwrap_or(f64::NAN).to_radians();
+        // in the metacarpal frame at the MCP centre: p1 = (0.008, 0, 0),
+        // p2 = Rz(t)(0.008, −0.010, 0)
+        let (p1, p2) = (
+            [0.008, 0.0],
+            [
+                0.008 * t.cos() + 0.010 * t.sin(),
+                0.008 * t.sin() - 0.010 * t.cos(),
+            ],
+        );
+        let l = ((p2[0] - p1[0]).powi(2) + (p2[1] - p1[1]).powi(2)).sqrt();
+        let r = -(p1[0] * p2[1] - p1[1] * p2[0]) / l;
+        let got = v["moment_arm_mm"][i].as_f64().unwrap_or(f64::NAN) * 1e-3;
+        assert!((got - r).abs() < 1e-12, "{a} deg: {got} vs {r}");
+        // tendon excursion over 3° steps: within 0.05 mm of the analytic value
+        let exc = v["excursion_moment_arm_mm"][i].as_f64().unwrap_or(f64::NAN) * 1e-3;
+        assert!((exc - r).abs() < 5e-5, "{a} deg: excursion {exc} vs {r}");
+    }
+    fails_with(
+        &[
+            "moment-arms",
+            "--model",
+            &m,
+            "--muscle",
+            "FLX2",
+            "--coordinate",
+            "mcp2_flex",
+        ],
+        "did you mean 'FLEX2'",
+    );
+    fails_with(
+        &[
+            "moment-arms",
+            "--model",
+            &m,
+            "--muscle",
+            "FLEX2",
+            "--coordinate",
+            "mcp2_flex",
+            "--range",
+            "0:90",
+        ],
+        "FROM:TO:STEPS",
+    );
+}
+
+#[test]
+fn path_probe_reports_a_straight_path_through_points() {
+    let d = temp_dir("probe");
+    let f = d.join("p.json");
+    std::fs::write(
+        &f,
+        r#"{"points": [[0,0,0],[0.03,0.04,0],[0.03,0.04,0.012]]}"#,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let v = json(&["path", "probe", &f.to_string_lossy(), "--json"]);
+    assert!(
+        (v["length"].as_f64().unwrap_or(0.0) - 0.062).abs() < 1e-15,
+        "{v}"
+    );
+    assert_eq!(v["status"], "converged");
+    std::fs::write(&f, r#"{"points": [[0,0,0]]}"#).unwrap_or_else(|e| panic!("{e}"));
+    fails_with(
+        &["path", "probe", &f.to_string_lossy()],
+        "at least two points",
+    );
+    std::fs::write(&f, "{\"points\": [[0,0,0],\n[1,2]]}").unwrap_or_else(|e| panic!("{e}"));
+    fails_with(&["path", "probe", &f.to_string_lossy()], "line 2");
 }

@@ -76,6 +76,36 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Muscle-tendon length and moment arms over a coordinate sweep: the
+    /// analytic moment arm r = −dL/dq and the tendon-excursion moment arm
+    /// (An et al. 1983: differences of length over angle), in mm.
+    MomentArms {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Muscle name, e.g. FDP2.
+        #[arg(long)]
+        muscle: String,
+        /// Coordinate to sweep, e.g. mcp2_flex.
+        #[arg(long)]
+        coordinate: String,
+        /// Sweep FROM:TO:STEPS in degrees (metres for translational
+        /// coordinates); default: the coordinate's range, 61 steps.
+        #[arg(long, value_name = "FROM:TO:STEPS", allow_hyphen_values = true)]
+        range: Option<String>,
+        /// Hold another coordinate at NAME=DEGREES; repeatable.
+        #[arg(long = "set", value_name = "COORD=DEG")]
+        set: Vec<String>,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Muscle-path tools.
+    Path {
+        /// The path tool.
+        #[command(subcommand)]
+        command: PathCommand,
+    },
     /// Read a URDF skeleton and write it as a digitus model file.
     ImportUrdf {
         /// The URDF file to read.
@@ -84,6 +114,30 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
         /// Print a summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `digitus path ...`
+#[derive(Subcommand, Debug)]
+pub enum PathCommand {
+    /// Wrap one path over obstacles given in a JSON file and report its
+    /// length and contacts (for debugging wrapping).
+    ///
+    /// FILE: {"points": [[x,y,z], ...], "obstacles": [OBSTACLE, ...]} in
+    /// metres. The path runs through the points in order; an obstacle lies
+    /// between the point with index "after" (0-based, default 0) and the
+    /// next. OBSTACLE: {"shape":"sphere","center":[..],"radius":r} |
+    /// {"shape":"cylinder","center":[..],"axis":[..],"radius":r[,"half_length":h]} |
+    /// {"shape":"ellipsoid","center":[..],"axes":[[..],[..],[..]],"semi_axes":[a,b,c]} |
+    /// {"shape":"torus","center":[..],"axis":[..],"ring_radius":R,"tube_radius":r,"through":bool} |
+    /// {"shape":"ring","center":[..],"axis":[..],"radius":r}, each optionally with "side":[x,y,z]
+    /// (a hint point) and "after".
+    Probe {
+        /// The JSON file.
+        file: PathBuf,
+        /// Print the result as JSON on stdout.
         #[arg(long)]
         json: bool,
     },

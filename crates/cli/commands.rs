@@ -1,7 +1,7 @@
 //! The commands: each takes parsed arguments and returns a [`Report`].
 
 use crate::Report;
-use crate::args::Command;
+use crate::args::{Command, PathCommand};
 use crate::load;
 use anyhow::{Context, Result, bail};
 use digitus_body::{AxisMotion, LandmarkIndex, MassSpec, SegmentIndex, Skeleton};
@@ -60,6 +60,21 @@ pub fn run(command: &Command) -> Result<Report> {
                 )],
             })
         }
+        Command::MomentArms {
+            model,
+            muscle,
+            coordinate,
+            range,
+            set,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            let c = m.compile()?;
+            moment_arms(&c, muscle, coordinate, range.as_deref(), set)
+        }
+        Command::Path {
+            command: PathCommand::Probe { file, json: _ },
+        } => probe_report(file),
         Command::ImportUrdf { file, out, json: _ } => {
             let m = load::from_urdf(file)?;
             let c = m.compile()?;
@@ -271,11 +286,181 @@ pub fn wants_json(command: &Command) -> bool {
         Command::Scale { json, .. }
         | Command::Kinematics { json, .. }
         | Command::ExportUrdf { json, .. }
-        | Command::ImportUrdf { json, .. } => *json,
+        | Command::ImportUrdf { json, .. }
+        | Command::MomentArms { json, .. }
+        | Command::Path {
+            command: PathCommand::Probe { json, .. },
+        } => *json,
     }
 }
 
 /// The default model (for documentation and tests).
 pub fn default_model() -> Model {
     hand::default_hand()
+}
+
+/// Parse `FROM:TO:STEPS`.
+fn parse_range(text: &str) -> Result<(f64, f64, usize)> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let bad = || anyhow::anyhow!("--range '{text}': expected FROM:TO:STEPS, e.g. -30:90:61");
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let from: f64 = parts[0].trim().parse().map_err(|_| bad())?;
+    let to: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+    let steps: usize = parts[2].trim().parse().map_err(|_| bad())?;
+    if steps < 2 || !from.is_finite() || !to.is_finite() || from == to {
+        bail!("--range '{text}': needs two different finite ends and at least 2 steps");
+    }
+    Ok((from, to, steps))
+}
+
+fn moment_arms(
+    model: &CompiledModel,
+    muscle: &str,
+    coordinate: &str,
+    range: Option<&str>,
+    set: &[String],
+) -> Result<Report> {
+    let sk = &model.skeleton;
+    let mi = model.muscle(muscle).map_err(anyhow::Error::msg)?;
+    let c = model.coordinate(coordinate).map_err(anyhow::Error::msg)?;
+    if sk.is_coupled(c) {
+        bail!("coordinate '{coordinate}' is driven by a coupler; sweep its independent coordinate");
+    }
+    let spec = &sk.coordinates()[c.index()];
+    let rot = spec.motion == AxisMotion::Rotation;
+    let (to_si, unit): (fn(f64) -> f64, &str) = if rot {
+        (f64::to_radians, "deg")
+    } else {
+        (|x| x, "m")
+    };
+    let (from, to, steps) = match range {
+        Some(r) => parse_range(r)?,
+        None => {
+            let k = if rot {
+                180.0 / std::f64::consts::PI
+            } else {
+                1.0
+            };
+            (spec.range[0] * k, spec.range[1] * k, 61)
+        }
+    };
+    let base = posture(model, set)?;
+    let mut angles = Vec::with_capacity(steps);
+    let mut lengths = Vec::with_capacity(steps);
+    let mut arms = Vec::with_capacity(steps);
+    for i in 0..steps {
+        let a = from + (to - from) * i as f64 / (steps - 1) as f64;
+        let mut q = base.clone();
+        q[c.index()] = to_si(a);
+        sk.apply_couplers(&mut q);
+        let poses = sk.poses(&q)?;
+        let g = model
+            .muscle_geometry(&poses, mi)
+            .with_context(|| format!("muscle '{muscle}' at {coordinate} = {a} {unit}"))?;
+        angles.push(a);
+        lengths.push(g.length);
+        arms.push(g.moment_arms[c.index()]);
+    }
+    // tendon excursion (An et al. 1983): −dL/dθ from the sampled lengths by
+    // second-order differences (central inside, three-point one-sided at
+    // the ends of the uniform sweep)
+    let h = to_si(angles[1]) - to_si(angles[0]);
+    let excursion: Vec<f64> = (0..steps)
+        .map(|i| {
+            let d = if steps < 3 {
+                (lengths[1] - lengths[0]) / h
+            } else if i == 0 {
+                (-3.0 * lengths[0] + 4.0 * lengths[1] - lengths[2]) / (2.0 * h)
+            } else if i == steps - 1 {
+                (3.0 * lengths[i] - 4.0 * lengths[i - 1] + lengths[i - 2]) / (2.0 * h)
+            } else {
+                (lengths[i + 1] - lengths[i - 1]) / (2.0 * h)
+            };
+            -d
+        })
+        .collect();
+    let mut text = format!(
+        "muscle {muscle}, coordinate {coordinate}\n{:>10} {:>12} {:>16} {:>18}\n",
+        format!("[{unit}]"),
+        "length [mm]",
+        "moment arm [mm]",
+        "excursion r [mm]"
+    );
+    for i in 0..steps {
+        let _ = writeln!(
+            text,
+            "{:>10.2} {:>12.3} {:>16.3} {:>18.3}",
+            angles[i],
+            lengths[i] * 1e3,
+            arms[i] * 1e3,
+            excursion[i] * 1e3
+        );
+    }
+    let mm = |v: &[f64]| v.iter().map(|x| x * 1e3).collect::<Vec<_>>();
+    Ok(Report {
+        text,
+        json: json!({
+            "muscle": muscle,
+            "coordinate": coordinate,
+            "angles_deg": angles,
+            "length_m": lengths,
+            "moment_arm_mm": mm(&arms),
+            "excursion_moment_arm_mm": mm(&excursion),
+        }),
+        messages: Vec::new(),
+    })
+}
+
+fn probe_report(file: &std::path::Path) -> Result<Report> {
+    let p = crate::probe::run(file)?;
+    let iterations =
+        p.state.iterations + p.state.contacts.iter().map(|c| c.iterations).sum::<usize>();
+    let mut contacts: Vec<(usize, Value)> = p
+        .state
+        .contacts
+        .iter()
+        .map(|c| {
+            let i = p.order[c.obstacle];
+            (
+                i,
+                json!({
+                    "obstacle": i,
+                    "in_contact": c.in_contact,
+                    "enter": [c.enter.x, c.enter.y, c.enter.z],
+                    "exit": [c.exit.x, c.exit.y, c.exit.z],
+                    "wrap_angle_rad": c.wrap_angle,
+                }),
+            )
+        })
+        .collect();
+    contacts.sort_by_key(|c| c.0);
+    let mut text = format!(
+        "length {:.6} mm, converged in {iterations} iterations\n",
+        p.state.length * 1e3
+    );
+    for c in &p.state.contacts {
+        let _ = writeln!(
+            text,
+            "obstacle {} ({}): {}",
+            p.order[c.obstacle],
+            p.path.obstacles[c.obstacle].obstacle.name,
+            if c.in_contact {
+                format!("contact, wrap angle {:.2} deg", c.wrap_angle.to_degrees())
+            } else {
+                "no contact".into()
+            }
+        );
+    }
+    Ok(Report {
+        text,
+        json: json!({
+            "length": p.state.length,
+            "status": "converged",
+            "iterations": iterations,
+            "contacts": contacts.into_iter().map(|c| c.1).collect::<Vec<_>>(),
+        }),
+        messages: Vec::new(),
+    })
 }

@@ -7,6 +7,7 @@
 pub mod args;
 pub mod commands;
 pub mod load;
+pub mod probe;
 
 /// The result of a command.
 #[derive(Debug)]

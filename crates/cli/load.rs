@@ -38,6 +38,8 @@ pub fn from_urdf(path: &Path) -> Result<Model> {
                 digitus_model::ForearmOrientation::Pronated,
             )),
         }],
+        obstacles: Vec::new(),
+        muscles: Vec::new(),
     };
     model.compile().with_context(|| {
         format!(

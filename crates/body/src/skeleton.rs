@@ -740,6 +740,17 @@ impl Skeleton {
     pub fn is_coupled(&self, c: CoordinateIndex) -> bool {
         matches!(self.sources[c.0], Source::Coupled { .. })
     }
+    /// The independent coordinate and coupler function of a dependent
+    /// coordinate, `q_dep = g(q_ind)`; None for an independent coordinate.
+    pub fn coupler_of(&self, c: CoordinateIndex) -> Option<(CoordinateIndex, &Function)> {
+        match &self.sources[c.0] {
+            Source::Coupled {
+                independent,
+                function,
+            } => Some((CoordinateIndex(*independent), function)),
+            Source::Independent => None,
+        }
+    }
     /// True if the coordinate moves freely in forward dynamics: independent
     /// and not locked.
     pub fn is_free(&self, c: CoordinateIndex) -> bool {

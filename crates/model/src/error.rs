@@ -55,6 +55,16 @@ pub enum ModelError {
         /// What is wrong.
         message: String,
     },
+    /// A muscle or obstacle that refers to something unknown or is malformed.
+    #[error("{location}{message}")]
+    Muscle {
+        /// Where, if known.
+        location: Location,
+        /// The element: (is an obstacle, index in the model's list).
+        element: (bool, usize),
+        /// What is wrong.
+        message: String,
+    },
     /// A subject size outside the physical range.
     #[error("{0}")]
     Subject(String),

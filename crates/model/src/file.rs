@@ -8,6 +8,7 @@
 use crate::error::{Location, ModelError};
 use crate::mechanism::{ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind};
 use crate::model::Model;
+use crate::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind, TendonOrigin};
 use crate::scale::Subject;
 use digitus_body::{
     AxisMotion, AxisSpec, BodyError, CoordinateSpec, CouplerSpec, ElementKind, JointSpec,
@@ -15,6 +16,7 @@ use digitus_body::{
 };
 use digitus_math::function::Function;
 use digitus_math::{Iso3, Mat3, Real, Vec3, pose, rotation_xyz, xyz_angles};
+use digitus_path::Shape;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::ops::Range;
@@ -46,6 +48,103 @@ struct FileModel {
     landmarks: Vec<FileLandmark>,
     #[serde(default, rename = "mechanism", skip_serializing_if = "Vec::is_empty")]
     mechanisms: Vec<FileMechanism>,
+    #[serde(default, rename = "obstacle", skip_serializing_if = "Vec::is_empty")]
+    obstacles: Vec<FileObstacle>,
+    #[serde(default, rename = "muscle", skip_serializing_if = "Vec::is_empty")]
+    muscles: Vec<FileMuscle>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileObstacle {
+    name: S<String>,
+    segment: String,
+    position_m: [Real; 3],
+    #[serde(default)]
+    rotation_deg: [Real; 3],
+    /// sphere | cylinder | ellipsoid | torus | ring
+    shape: S<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    radius_m: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    half_length_m: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    semi_axes_m: Option<[Real; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    ring_radius_m: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    tube_radius_m: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    through: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    hint_m: Option<[Real; 3]>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileMuscle {
+    name: S<String>,
+    #[serde(rename = "point")]
+    points: Vec<FilePoint>,
+    #[serde(default, rename = "wrap", skip_serializing_if = "Vec::is_empty")]
+    wraps: Vec<FileWrap>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    origin_on: Option<FileTendonOrigin>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FilePoint {
+    segment: String,
+    position_m: [Real; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    active_when: Option<FileCondition>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    moving: Option<FileMoving>,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileCondition {
+    coordinate: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    range_deg: Option<[Real; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    range_m: Option<[Real; 2]>,
+}
+
+#[derive(Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct FileMoving {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    x: Option<FileMovingComponent>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    y: Option<FileMovingComponent>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    z: Option<FileMovingComponent>,
+}
+
+/// position component [m] = function(coordinate [rad or m])
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileMovingComponent {
+    coordinate: String,
+    function: Function,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileWrap {
+    obstacle: String,
+    /// 1-based number of the point the obstacle follows
+    after_point: usize,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileTendonOrigin {
+    muscle: String,
+    distal_length_m: Real,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -638,11 +737,128 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
         });
     }
 
+    let mut obstacles = Vec::new();
+    for o in &raw.obstacles {
+        let name = o.name.get_ref();
+        let need = |v: Option<Real>, key: &str| {
+            v.ok_or_else(|| {
+                src.error(
+                    Some(o.shape.span()),
+                    format!("obstacle '{name}': a {} needs '{key}'", o.shape.get_ref()),
+                )
+            })
+        };
+        let shape = match o.shape.get_ref().as_str() {
+            "sphere" => Shape::Sphere {
+                radius: need(o.radius_m, "radius_m")?,
+            },
+            "cylinder" => Shape::Cylinder {
+                radius: need(o.radius_m, "radius_m")?,
+                half_length: o.half_length_m,
+            },
+            "ellipsoid" => Shape::Ellipsoid {
+                semi_axes: vec3(o.semi_axes_m.ok_or_else(|| {
+                    src.error(
+                        Some(o.shape.span()),
+                        format!("obstacle '{name}': an ellipsoid needs 'semi_axes_m'"),
+                    )
+                })?),
+            },
+            "torus" => Shape::Torus {
+                ring_radius: need(o.ring_radius_m, "ring_radius_m")?,
+                tube_radius: need(o.tube_radius_m, "tube_radius_m")?,
+                through: o.through.unwrap_or(false),
+            },
+            "ring" => Shape::Ring {
+                radius: need(o.radius_m, "radius_m")?,
+            },
+            other => {
+                return Err(src.error(
+                    Some(o.shape.span()),
+                    format!("obstacle '{name}': key 'shape': expected sphere, cylinder, ellipsoid, torus or ring, got \"{other}\""),
+                ));
+            }
+        };
+        obstacles.push(ObstacleDef {
+            name: name.clone(),
+            segment: o.segment.clone(),
+            frame: frame(o.position_m, o.rotation_deg),
+            shape,
+            hint: o.hint_m.map(vec3),
+        });
+    }
+    let mut muscles = Vec::new();
+    for m in &raw.muscles {
+        let name = m.name.get_ref();
+        let mut points = Vec::new();
+        for (i, p) in m.points.iter().enumerate() {
+            let kind = match (&p.active_when, &p.moving) {
+                (None, None) => PointDefKind::Fixed,
+                (Some(c), None) => {
+                    let range = match (c.range_deg, c.range_m) {
+                        (Some(r), None) => r.map(Real::to_radians),
+                        (None, Some(r)) => r,
+                        _ => {
+                            return Err(src.error(
+                                Some(m.name.span()),
+                                format!("muscle '{name}' point {}: active_when needs exactly one of range_deg or range_m", i + 1),
+                            ));
+                        }
+                    };
+                    PointDefKind::Conditional {
+                        coordinate: c.coordinate.clone(),
+                        range,
+                    }
+                }
+                (None, Some(mv)) => PointDefKind::Moving([&mv.x, &mv.y, &mv.z].map(|c| {
+                    c.as_ref()
+                        .map(|c| (c.coordinate.clone(), c.function.clone()))
+                })),
+                (Some(_), Some(_)) => {
+                    return Err(src.error(
+                        Some(m.name.span()),
+                        format!(
+                            "muscle '{name}' point {}: a point is either conditional or moving",
+                            i + 1
+                        ),
+                    ));
+                }
+            };
+            points.push(PointDef {
+                segment: p.segment.clone(),
+                position: vec3(p.position_m),
+                kind,
+            });
+        }
+        let mut wraps = Vec::new();
+        for w in &m.wraps {
+            if w.after_point == 0 {
+                return Err(src.error(
+                    Some(m.name.span()),
+                    format!("muscle '{name}': wrap 'after_point' counts points from 1"),
+                ));
+            }
+            wraps.push((w.obstacle.clone(), w.after_point - 1));
+        }
+        let origin_on = m.origin_on.as_ref().map(|t| TendonOrigin {
+            muscle: t.muscle.clone(),
+            distal_length: t.distal_length_m,
+        });
+        muscles.push(MuscleDef {
+            name: name.clone(),
+            points,
+            wraps,
+            origin_on,
+        });
+    }
+
     let model = Model {
         name: raw.name.clone(),
         subject,
         skeleton: spec,
         mechanisms,
+        obstacles,
+        muscles,
     };
     // validate the whole model now, placing skeleton errors on their line
     model.compile().map_err(|e| match e {
@@ -651,6 +867,20 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             ModelError::Skeleton {
                 location: src.at(span),
                 error,
+            }
+        }
+        ModelError::Muscle {
+            element, message, ..
+        } => {
+            let span = if element.0 {
+                raw.obstacles.get(element.1).map(|o| o.name.span())
+            } else {
+                raw.muscles.get(element.1).map(|m| m.name.span())
+            };
+            ModelError::Muscle {
+                location: src.at(span),
+                element,
+                message,
             }
         }
         ModelError::Mechanism {
@@ -890,6 +1120,12 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                 out
             })
             .collect(),
+        obstacles: model.obstacles.iter().map(file_obstacle).collect(),
+        muscles: model
+            .muscles
+            .iter()
+            .map(|m| file_muscle(m, &model.skeleton.coordinates))
+            .collect(),
     };
     let body = toml::to_string_pretty(&f).map_err(|e| ModelError::File {
         location: Location::default(),
@@ -898,6 +1134,117 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
     Ok(format!(
         "# digitus model file (docs/model-format.md). SI units as the key names say;\n# angles in degrees; frames: X volar, Y proximal, Z radial (right hand).\n{body}"
     ))
+}
+
+fn file_obstacle(o: &ObstacleDef) -> FileObstacle {
+    let mut f = FileObstacle {
+        name: sp(o.name.clone()),
+        segment: o.segment.clone(),
+        position_m: arr(&o.frame.translation.vector),
+        rotation_deg: deg3(&o.frame),
+        shape: sp(String::new()),
+        radius_m: None,
+        half_length_m: None,
+        semi_axes_m: None,
+        ring_radius_m: None,
+        tube_radius_m: None,
+        through: None,
+        hint_m: o.hint.as_ref().map(arr),
+    };
+    let kind = match o.shape {
+        Shape::Sphere { radius } => {
+            f.radius_m = Some(radius);
+            "sphere"
+        }
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => {
+            f.radius_m = Some(radius);
+            f.half_length_m = half_length;
+            "cylinder"
+        }
+        Shape::Ellipsoid { semi_axes } => {
+            f.semi_axes_m = Some(arr(&semi_axes));
+            "ellipsoid"
+        }
+        Shape::Torus {
+            ring_radius,
+            tube_radius,
+            through,
+        } => {
+            f.ring_radius_m = Some(ring_radius);
+            f.tube_radius_m = Some(tube_radius);
+            f.through = Some(through);
+            "torus"
+        }
+        Shape::Ring { radius } => {
+            f.radius_m = Some(radius);
+            "ring"
+        }
+    };
+    f.shape = sp(kind.into());
+    f
+}
+
+fn file_muscle(m: &MuscleDef, coordinates: &[CoordinateSpec]) -> FileMuscle {
+    FileMuscle {
+        name: sp(m.name.clone()),
+        points: m
+            .points
+            .iter()
+            .map(|p| {
+                let mut out = FilePoint {
+                    segment: p.segment.clone(),
+                    position_m: arr(&p.position),
+                    active_when: None,
+                    moving: None,
+                };
+                match &p.kind {
+                    PointDefKind::Fixed => {}
+                    PointDefKind::Conditional { coordinate, range } => {
+                        // degrees for rotational coordinates, metres for translational
+                        let rotational = coordinates
+                            .iter()
+                            .find(|c| &c.name == coordinate)
+                            .is_none_or(|c| c.motion == AxisMotion::Rotation);
+                        let deg = range.map(|x| clean(x.to_degrees()));
+                        out.active_when = Some(FileCondition {
+                            coordinate: coordinate.clone(),
+                            range_deg: rotational.then_some(deg),
+                            range_m: (!rotational).then_some(*range),
+                        })
+                    }
+                    PointDefKind::Moving(c) => {
+                        let comp = |k: usize| {
+                            c[k].as_ref().map(|(n, f)| FileMovingComponent {
+                                coordinate: n.clone(),
+                                function: f.clone(),
+                            })
+                        };
+                        out.moving = Some(FileMoving {
+                            x: comp(0),
+                            y: comp(1),
+                            z: comp(2),
+                        })
+                    }
+                }
+                out
+            })
+            .collect(),
+        wraps: m
+            .wraps
+            .iter()
+            .map(|(o, after)| FileWrap {
+                obstacle: o.clone(),
+                after_point: after + 1,
+            })
+            .collect(),
+        origin_on: m.origin_on.as_ref().map(|t| FileTendonOrigin {
+            muscle: t.muscle.clone(),
+            distal_length_m: t.distal_length,
+        }),
+    }
 }
 
 /// Write a model file atomically (temporary file, then rename).
@@ -954,6 +1301,112 @@ mod tests {
         }
         assert!((a.skeleton.total_mass() - b.skeleton.total_mass()).abs() < 1e-15);
         assert_eq!(m.mechanisms, back.mechanisms);
+    }
+
+    #[test]
+    fn muscles_and_obstacles_round_trip() {
+        use crate::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind, TendonOrigin};
+        let mut m = default_hand();
+        m.obstacles.push(ObstacleDef {
+            name: "mcp2_head".into(),
+            segment: "metacarpal2".into(),
+            frame: pose(Vec3::new(0.0, -0.06, 0.001), rotation_xyz([0.1, 0.2, 0.3])),
+            shape: Shape::Ellipsoid {
+                semi_axes: Vec3::new(0.006, 0.007, 0.008),
+            },
+            hint: Some(Vec3::new(0.01, 0.0, 0.0)),
+        });
+        m.obstacles.push(ObstacleDef {
+            name: "a1".into(),
+            segment: "proximal2".into(),
+            frame: Iso3::identity(),
+            shape: Shape::Torus {
+                ring_radius: 0.008,
+                tube_radius: 0.002,
+                through: true,
+            },
+            hint: None,
+        });
+        let p = |seg: &str, y: Real, kind: PointDefKind| PointDef {
+            segment: seg.into(),
+            position: Vec3::new(0.008, y, 0.0),
+            kind,
+        };
+        m.muscles.push(MuscleDef {
+            name: "FDP2".into(),
+            points: vec![
+                p("forearm", 0.2, PointDefKind::Fixed),
+                p(
+                    "carpals",
+                    -0.01,
+                    PointDefKind::Conditional {
+                        coordinate: "wrist_flex".into(),
+                        range: [0.2, 1.2],
+                    },
+                ),
+                p(
+                    "metacarpal2",
+                    -0.03,
+                    PointDefKind::Moving([
+                        Some((
+                            "wrist_flex".into(),
+                            Function::Linear {
+                                slope: 0.001,
+                                intercept: 0.008,
+                            },
+                        )),
+                        None,
+                        None,
+                    ]),
+                ),
+                p("distal2", -0.005, PointDefKind::Fixed),
+            ],
+            wraps: vec![("mcp2_head".into(), 2), ("a1".into(), 2)],
+            origin_on: None,
+        });
+        m.muscles.push(MuscleDef {
+            name: "LU2".into(),
+            points: vec![
+                p("metacarpal2", -0.03, PointDefKind::Fixed),
+                p("proximal2", -0.01, PointDefKind::Fixed),
+            ],
+            wraps: vec![],
+            origin_on: Some(TendonOrigin {
+                muscle: "FDP2".into(),
+                distal_length: 0.07,
+            }),
+        });
+        m.compile().unwrap_or_else(|e| panic!("{e}"));
+        let text = to_string(&m).unwrap_or_else(|e| panic!("{e}"));
+        let mut back = from_str(&text, None).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        // ranges pass through degrees: equal to round-off
+        if let (
+            PointDefKind::Conditional { range: a, .. },
+            PointDefKind::Conditional { range: b, .. },
+        ) = (
+            &m.muscles[0].points[1].kind,
+            &mut back.muscles[0].points[1].kind,
+        ) {
+            assert!((a[0] - b[0]).abs() < 1e-15 && (a[1] - b[1]).abs() < 1e-15);
+            *b = *a;
+        }
+        assert_eq!(back.muscles, m.muscles);
+        assert_eq!(back.obstacles.len(), 2);
+        for (a, b) in m.obstacles.iter().zip(&back.obstacles) {
+            assert_eq!(a.shape, b.shape);
+            assert!((a.frame.translation.vector - b.frame.translation.vector).norm() < 1e-15);
+            assert!(a.frame.rotation.angle_to(&b.frame.rotation) < 1e-12);
+        }
+        // a dangling obstacle name is an error on the muscle's line
+        let bad = text.replace("obstacle = \"a1\"", "obstacle = \"a2\"");
+        let e = from_str(&bad, Some(Path::new("m.toml")))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.starts_with("m.toml:") && e.contains("unknown obstacle 'a2'"),
+            "{e}"
+        );
     }
 
     fn err(text: &str) -> String {

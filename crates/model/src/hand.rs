@@ -391,6 +391,8 @@ pub fn default_hand() -> Model {
                 kind: MechanismKind::CoordinateCoupling(b.couplers),
             },
         ],
+        obstacles: Vec::new(),
+        muscles: Vec::new(),
     }
 }
 

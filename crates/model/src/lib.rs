@@ -20,11 +20,12 @@ pub mod file;
 pub mod hand;
 mod mechanism;
 mod model;
+pub mod muscle;
 mod scale;
 
 pub use error::ModelError;
 pub use mechanism::{
     ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind, STANDARD_GRAVITY,
 };
-pub use model::{CompiledModel, Model};
+pub use model::{CompiledModel, Model, MuscleGeometry};
 pub use scale::{Subject, scale_model};

@@ -2,9 +2,12 @@
 
 use crate::error::{Location, ModelError};
 use crate::mechanism::{Mechanism, MechanismKind};
+use crate::muscle::{MuscleDef, MusclePath, ObstacleDef, compile_muscles};
 use crate::scale::Subject;
+use digitus_body::Poses;
 use digitus_body::{BodyError, CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
 use digitus_math::{Real, Vec3};
+use digitus_path::{PathError, PathState, tendon_point};
 
 /// A model as written in a file: names and plain values.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,6 +21,10 @@ pub struct Model {
     pub skeleton: SkeletonSpec,
     /// Switchable mechanisms.
     pub mechanisms: Vec<Mechanism>,
+    /// Wrapping obstacles attached to segments.
+    pub obstacles: Vec<ObstacleDef>,
+    /// Muscle-tendon units (their paths).
+    pub muscles: Vec<MuscleDef>,
 }
 
 /// One compiled spring-damper.
@@ -36,7 +43,20 @@ pub struct CompiledModel {
     pub skeleton: Skeleton,
     /// Gravity in the forearm frame [m/s²]; zero when gravity is off.
     pub gravity: Vec3,
+    /// Muscle paths, in the model's order.
+    pub muscles: Vec<MusclePath>,
     springs: Vec<CompiledSpring>,
+}
+
+/// Length and moment arms of one muscle at one posture.
+#[derive(Clone, Debug)]
+pub struct MuscleGeometry {
+    /// Muscle-tendon length L [m].
+    pub length: Real,
+    /// Moment arms r = −∂L/∂q [m], per coordinate.
+    pub moment_arms: Vec<Real>,
+    /// The evaluated path (nodes, contacts).
+    pub state: PathState,
 }
 
 impl Model {
@@ -108,9 +128,17 @@ impl Model {
                 MechanismKind::CoordinateCoupling(_) => {}
             }
         }
+        let muscles = compile_muscles(&skeleton, &self.obstacles, &self.muscles).map_err(|e| {
+            ModelError::Muscle {
+                location: Location::default(),
+                element: (e.obstacle, e.index),
+                message: e.message,
+            }
+        })?;
         Ok(CompiledModel {
             skeleton,
             gravity,
+            muscles,
             springs,
         })
     }
@@ -198,6 +226,45 @@ impl CompiledModel {
             .skeleton
             .forward_dynamics(q, qdot, &total, &self.gravity)?
             .qddot)
+    }
+
+    /// Muscle index by name, with an error naming the closest match.
+    pub fn muscle(&self, name: &str) -> Result<usize, String> {
+        let names = self.muscles.iter().map(|m| m.name.as_str());
+        self.muscles
+            .iter()
+            .position(|m| m.name == name)
+            .ok_or_else(|| unknown("muscle", name, names))
+    }
+
+    /// Length and moment arms of muscle `m` at `poses`. A muscle that
+    /// originates on a tendon starts at the host's material point and its
+    /// moment arms include that point's sliding.
+    pub fn muscle_geometry(&self, poses: &Poses, m: usize) -> Result<MuscleGeometry, PathError> {
+        let sk = &self.skeleton;
+        let mp = &self.muscles[m];
+        let (state, grad) = match mp.origin_on {
+            None => {
+                let state = mp.path.evaluate(sk, poses, None)?;
+                let grad = mp.path.length_gradient(sk, poses, &state);
+                (state, grad)
+            }
+            Some((host, distal)) => {
+                let h = &self.muscles[host].path;
+                let hs = h.evaluate(sk, poses, None)?;
+                let tp = tendon_point(h, sk, poses, &hs, distal)?;
+                let state = mp.path.evaluate_from(sk, poses, Some(tp.position), None)?;
+                let grad = mp
+                    .path
+                    .length_gradient_from(sk, poses, &state, Some(&tp.jacobian));
+                (state, grad)
+            }
+        };
+        Ok(MuscleGeometry {
+            length: state.length,
+            moment_arms: grad.into_iter().map(|g| -g).collect(),
+            state,
+        })
     }
 
     /// Segment index by name, with an error naming the closest match.

@@ -10,13 +10,15 @@
 //! stay exact) and everything off the axis (widths, depths, radial offsets
 //! of joints and, later, of path points and obstacles) follows HB. Every
 //! quantity attached to a segment is scaled with that segment's factors:
-//! joint frame origins, landmarks, translation axes and mass geometry;
+//! joint frame origins, landmarks, translation axes, mass geometry, path
+//! points and obstacle frames; obstacle sizes follow HB;
 //! masses and inertias are recomputed from the scaled solids (explicit
 //! inertias are stretched affinely, see `MassProperties::scaled`). Joint
 //! orientations are kept.
 
 use crate::error::ModelError;
 use crate::model::Model;
+use crate::muscle::PointDefKind;
 use digitus_body::{AxisMotion, SkeletonSpec};
 use digitus_math::{Iso3, Real, Vec3};
 use std::collections::HashMap;
@@ -129,6 +131,30 @@ pub fn scale_model(model: &Model, subject: Subject) -> Result<Model, ModelError>
     let mut out = model.clone();
     out.skeleton = scale_spec(&model.skeleton, &factor);
     out.subject = Some(subject);
+    // obstacles: origins stretch with their segment, sizes follow HB
+    for o in &mut out.obstacles {
+        o.frame = stretch_pose(&o.frame, &s);
+        o.shape = o.shape.scaled(sb);
+        o.hint = o.hint.map(|h| h * sb);
+    }
+    // path points stretch with their segment; moving components scale
+    // their functions with the component's factor; a tendon origin's
+    // distance along the finger follows HL
+    for m in &mut out.muscles {
+        for p in &mut m.points {
+            p.position = stretch(&p.position, &s);
+            if let PointDefKind::Moving(components) = &mut p.kind {
+                for (k, c) in components.iter_mut().enumerate() {
+                    if let Some((_, f)) = c {
+                        *f = f.scaled(s[k]);
+                    }
+                }
+            }
+        }
+        if let Some(t) = &mut m.origin_on {
+            t.distal_length *= sl;
+        }
+    }
     // mechanisms relate angles and joint torques: they do not change with size
     Ok(out)
 }

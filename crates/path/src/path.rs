@@ -1,0 +1,672 @@
+//! A muscle-tendon path: points on segments and obstacles between them,
+//! evaluated at a posture.
+//!
+//! ```text
+//! (Skeleton, Poses, Path) => PathState { nodes, contacts, L [m] }
+//!                         => moment arms r = −∂L/∂q [m], L̇ = (∂L/∂q)·q̇ [m/s]
+//! ```
+//! The path runs through its *active* points in order: fixed points always,
+//! conditional points while their coordinate lies in their range, moving
+//! points at positions that are functions of coordinates. Each obstacle sits
+//! after one point (`after`), between it and the next active point; several
+//! obstacles on one stretch are wrapped in order and solved together.
+//!
+//! # Moment arms
+//! At the shortest path the contact points may be treated as fixed on their
+//! obstacles (the envelope theorem): only the straight pieces contribute,
+//! ```text
+//! ∂L/∂q = Σ_pieces ê·(∂y/∂q − ∂x/∂q),   piece x → y, ê = (y − x)/|y − x|
+//! ```
+//! where ∂p/∂q is the point Jacobian of p as a material point of its body
+//! (the segment of a path point, the segment carrying an obstacle), plus, for
+//! moving points, R_b ∂p_b/∂q from their coordinate functions.
+
+use crate::shape::Shape;
+use crate::wrap::{WarmStart, Wrap, WrapError, WrapQuery, wrap};
+use digitus_body::{CoordinateIndex, Poses, SegmentIndex, Skeleton};
+use digitus_math::function::Function;
+use digitus_math::{DMat, Iso3, Real, Vec3};
+
+/// Where a path point is and when it is part of the path.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PointKind {
+    /// Always on the path.
+    Fixed,
+    /// On the path while `coordinate` lies in `range` [rad or m]
+    /// (OpenSim's ConditionalPathPoint).
+    Conditional {
+        /// The coordinate.
+        coordinate: CoordinateIndex,
+        /// Active range [min, max].
+        range: [Real; 2],
+    },
+    /// Position components given by functions of coordinates (OpenSim's
+    /// MovingPathPoint); components without a function keep `position`.
+    Moving {
+        /// x, y, z: the coordinate and function for each moving component.
+        components: [Option<(CoordinateIndex, Function)>; 3],
+    },
+}
+
+/// A point of a path, fixed in a segment frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathPoint {
+    /// The segment it is attached to.
+    pub segment: SegmentIndex,
+    /// Position in the segment frame [m].
+    pub position: Vec3,
+    /// Fixed, conditional or moving.
+    pub kind: PointKind,
+}
+
+/// An obstacle attached to a segment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Obstacle {
+    /// Name (for reports).
+    pub name: String,
+    /// The segment it moves with.
+    pub segment: SegmentIndex,
+    /// Its frame in the segment frame.
+    pub frame: Iso3,
+    /// Its shape, in its own frame.
+    pub shape: Shape,
+    /// Optional side hint, a point in the obstacle frame [m].
+    pub hint: Option<Vec3>,
+}
+
+/// An obstacle on a path: which one and which point it follows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathObstacle {
+    /// The obstacle.
+    pub obstacle: Obstacle,
+    /// Index of the path point it follows (it lies between that point and
+    /// the next active one).
+    pub after: usize,
+}
+
+/// A path: points (at least two; the first is the origin, the last the
+/// insertion) and obstacles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Path {
+    /// Name.
+    pub name: String,
+    /// Points in order from origin to insertion.
+    pub points: Vec<PathPoint>,
+    /// Obstacles in order along the path.
+    pub obstacles: Vec<PathObstacle>,
+}
+
+/// A node of the evaluated path polyline: an active point or a contact point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Node {
+    /// World position [m].
+    pub position: Vec3,
+    /// The segment it is a material point of.
+    pub segment: SegmentIndex,
+    /// Index of the path point, or None for a contact point.
+    pub point: Option<usize>,
+    /// Length along the surface from this node to the next node (0 for
+    /// straight pieces) [m].
+    pub surface_after: Real,
+}
+
+/// The state of one obstacle after evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Contact {
+    /// Index into the path's obstacles.
+    pub obstacle: usize,
+    /// In contact at this posture.
+    pub in_contact: bool,
+    /// Where the path meets the surface (world) [m].
+    pub enter: Vec3,
+    /// Where it leaves (world) [m].
+    pub exit: Vec3,
+    /// Wrap angle [rad].
+    pub wrap_angle: Real,
+    /// Solver iterations.
+    pub iterations: usize,
+}
+
+/// Convergence status of an evaluation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Status {
+    /// Every wrap converged.
+    Converged,
+}
+
+/// A path evaluated at one posture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathState {
+    /// Total length L [m].
+    pub length: Real,
+    /// The polyline from origin to insertion with the contact points.
+    pub nodes: Vec<Node>,
+    /// One entry per obstacle, in path order.
+    pub contacts: Vec<Contact>,
+    /// Status (non-converged evaluations are errors, so this is always
+    /// `Converged` for a returned state).
+    pub status: Status,
+    /// Iterations of the coupled solve of consecutive obstacles (0 when no
+    /// stretch has more than one obstacle).
+    pub iterations: usize,
+    /// Indices of the active path points.
+    pub active: Vec<usize>,
+}
+
+/// Warm-start memory for repeated evaluations of one path.
+#[derive(Clone, Debug, Default)]
+pub struct PathWarm {
+    wraps: Vec<Option<WarmStart>>,
+}
+
+/// Errors of path evaluation.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PathError {
+    /// Wrapping failed on an obstacle.
+    #[error("path '{path}', obstacle '{obstacle}': {error}")]
+    Wrap {
+        /// Path name.
+        path: String,
+        /// Obstacle name.
+        obstacle: String,
+        /// The wrap error.
+        error: WrapError,
+    },
+    /// Consecutive obstacles did not settle.
+    #[error(
+        "path '{path}': consecutive obstacles did not converge after {iterations} iterations (change {change:.3e} m)"
+    )]
+    NotConverged {
+        /// Path name.
+        path: String,
+        /// Iterations.
+        iterations: usize,
+        /// Last change of a contact point [m].
+        change: Real,
+    },
+    /// The path is malformed.
+    #[error("path '{path}': {message}")]
+    Invalid {
+        /// Path name.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Maximum sweeps of the coupled solve of consecutive obstacles.
+const MAX_SWEEPS: usize = 200;
+
+fn point_world(sk: &Skeleton, poses: &Poses, p: &PathPoint) -> Vec3 {
+    let local = match &p.kind {
+        PointKind::Moving { components } => {
+            let mut v = p.position;
+            for (k, c) in components.iter().enumerate() {
+                if let Some((coord, f)) = c {
+                    v[k] = f.value(poses.q()[coord.index()]);
+                }
+            }
+            v
+        }
+        _ => p.position,
+    };
+    sk.point_position(poses, p.segment, &local)
+}
+
+impl Path {
+    /// Check indices and shapes against a skeleton.
+    pub fn check(&self, sk: &Skeleton) -> Result<(), PathError> {
+        let invalid = |m: String| {
+            Err(PathError::Invalid {
+                path: self.name.clone(),
+                message: m,
+            })
+        };
+        if self.points.len() < 2 {
+            return invalid(format!(
+                "needs at least two points, has {}",
+                self.points.len()
+            ));
+        }
+        for (i, p) in self.points.iter().enumerate() {
+            if p.segment.index() >= sk.segments().len() {
+                return invalid(format!("point {i}: no such segment"));
+            }
+            if !p.position.iter().all(|x| x.is_finite()) {
+                return invalid(format!("point {i}: position must be finite"));
+            }
+        }
+        if !matches!(
+            self.points[0].kind,
+            PointKind::Fixed | PointKind::Moving { .. }
+        ) || !matches!(
+            self.points[self.points.len() - 1].kind,
+            PointKind::Fixed | PointKind::Moving { .. }
+        ) {
+            return invalid("origin and insertion cannot be conditional points".into());
+        }
+        for o in &self.obstacles {
+            if o.after + 1 >= self.points.len() {
+                return invalid(format!(
+                    "obstacle '{}' follows point {}, but the last point is {}",
+                    o.obstacle.name,
+                    o.after,
+                    self.points.len() - 1
+                ));
+            }
+            o.obstacle.shape.check().map_err(|m| PathError::Invalid {
+                path: self.name.clone(),
+                message: format!("obstacle '{}': {m}", o.obstacle.name),
+            })?;
+        }
+        if self.obstacles.windows(2).any(|w| w[1].after < w[0].after) {
+            return invalid(
+                "obstacles must be listed in path order (non-decreasing 'after')".into(),
+            );
+        }
+        Ok(())
+    }
+
+    /// Active point indices at posture q.
+    fn active_points(&self, q: &[Real]) -> Vec<usize> {
+        (0..self.points.len())
+            .filter(|&i| match &self.points[i].kind {
+                PointKind::Conditional { coordinate, range } => {
+                    let v = q[coordinate.index()];
+                    v >= range[0] && v <= range[1]
+                }
+                _ => true,
+            })
+            .collect()
+    }
+
+    /// Evaluate the path at the posture of `poses`. `warm` (optional)
+    /// speeds up repeated evaluations without changing the answer.
+    pub fn evaluate(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        warm: Option<&mut PathWarm>,
+    ) -> Result<PathState, PathError> {
+        self.evaluate_from(sk, poses, None, warm)
+    }
+
+    /// [`Self::evaluate`] with the origin placed at a given world point
+    /// instead of point 0 (a lumbrical's origin on its host tendon).
+    pub fn evaluate_from(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        origin: Option<Vec3>,
+        warm: Option<&mut PathWarm>,
+    ) -> Result<PathState, PathError> {
+        let active = self.active_points(poses.q());
+        let mut scratch = PathWarm::default();
+        let warm = warm.unwrap_or(&mut scratch);
+        warm.wraps.resize(self.obstacles.len(), None);
+        let mut nodes = Vec::new();
+        let mut contacts = Vec::with_capacity(self.obstacles.len());
+        let mut sweeps_total = 0;
+        for (k, &i) in active.iter().enumerate() {
+            let p = &self.points[i];
+            let start = match origin {
+                Some(o) if k == 0 => o,
+                _ => point_world(sk, poses, p),
+            };
+            nodes.push(Node {
+                position: start,
+                segment: p.segment,
+                point: Some(i),
+                surface_after: 0.0,
+            });
+            let Some(&next) = active.get(k + 1) else {
+                break;
+            };
+            // obstacles on this stretch: those following a point in [i, next)
+            let obs: Vec<usize> = (0..self.obstacles.len())
+                .filter(|&j| self.obstacles[j].after >= i && self.obstacles[j].after < next)
+                .collect();
+            if obs.is_empty() {
+                continue;
+            }
+            let end = point_world(sk, poses, &self.points[next]);
+            let (wraps, sweeps) = self.solve_stretch(sk, poses, &obs, start, end, warm)?;
+            sweeps_total += sweeps;
+            for (j, (w, x)) in obs.iter().zip(wraps) {
+                let o = &self.obstacles[*j].obstacle;
+                let to_world = |p: &Vec3| (x * nalgebra::Point3::from(*p)).coords;
+                let (enter, exit) = (to_world(&w.enter), to_world(&w.exit));
+                if w.in_contact {
+                    nodes.push(Node {
+                        position: enter,
+                        segment: o.segment,
+                        point: None,
+                        surface_after: w.surface_length,
+                    });
+                    nodes.push(Node {
+                        position: exit,
+                        segment: o.segment,
+                        point: None,
+                        surface_after: 0.0,
+                    });
+                }
+                contacts.push(Contact {
+                    obstacle: *j,
+                    in_contact: w.in_contact,
+                    enter,
+                    exit,
+                    wrap_angle: w.wrap_angle,
+                    iterations: w.iterations,
+                });
+                warm.wraps[*j] = Some(w.warm.clone());
+            }
+        }
+        contacts.sort_by_key(|c| c.obstacle);
+        let length = polyline_length(&nodes);
+        Ok(PathState {
+            length,
+            nodes,
+            contacts,
+            status: Status::Converged,
+            iterations: sweeps_total,
+            active,
+        })
+    }
+
+    /// Wrap the obstacles `obs` between world points `start` and `end`:
+    /// one obstacle directly, several by sweeps in which each is wrapped
+    /// between its neighbours' current contact points until they settle.
+    fn solve_stretch(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        obs: &[usize],
+        start: Vec3,
+        end: Vec3,
+        warm: &mut PathWarm,
+    ) -> Result<(Vec<(Wrap, Iso3)>, usize), PathError> {
+        let frames: Vec<Iso3> = obs
+            .iter()
+            .map(|&j| {
+                let o = &self.obstacles[j].obstacle;
+                sk.segment_pose(poses, o.segment) * o.frame
+            })
+            .collect();
+        let solve =
+            |n: usize, a: &Vec3, b: &Vec3, w: Option<&WarmStart>| -> Result<Wrap, PathError> {
+                let o = &self.obstacles[obs[n]].obstacle;
+                let x = &frames[n];
+                let q = WrapQuery {
+                    a: x.inverse_transform_point(&nalgebra::Point3::from(*a))
+                        .coords,
+                    b: x.inverse_transform_point(&nalgebra::Point3::from(*b))
+                        .coords,
+                    hint: o.hint,
+                    warm: w,
+                };
+                wrap(&o.shape, &q).map_err(|error| PathError::Wrap {
+                    path: self.name.clone(),
+                    obstacle: o.name.clone(),
+                    error,
+                })
+            };
+        let world = |n: usize, p: &Vec3| (frames[n] * nalgebra::Point3::from(*p)).coords;
+        let m = obs.len();
+        if m == 1 {
+            let w = solve(0, &start, &end, warm.wraps[obs[0]].as_ref())?;
+            return Ok((vec![(w, frames[0])], 0));
+        }
+        // initial: each wrapped between the stretch ends
+        let mut wraps: Vec<Wrap> = Vec::with_capacity(m);
+        for n in 0..m {
+            wraps.push(solve(n, &start, &end, warm.wraps[obs[n]].as_ref())?);
+        }
+        let size = obs
+            .iter()
+            .map(|&j| self.obstacles[j].obstacle.shape.size())
+            .fold(Real::INFINITY, Real::min);
+        for sweep in 1..=MAX_SWEEPS {
+            let mut change: Real = 0.0;
+            for n in 0..m {
+                let a = (0..n)
+                    .rev()
+                    .find(|&k| wraps[k].in_contact)
+                    .map_or(start, |k| world(k, &wraps[k].exit));
+                let b = (n + 1..m)
+                    .find(|&k| wraps[k].in_contact)
+                    .map_or(end, |k| world(k, &wraps[k].enter));
+                let w = solve(n, &a, &b, Some(&wraps[n].warm))?;
+                let moved = if w.in_contact != wraps[n].in_contact {
+                    Real::INFINITY
+                } else {
+                    (w.enter - wraps[n].enter)
+                        .norm()
+                        .max((w.exit - wraps[n].exit).norm())
+                };
+                change = change.max(moved);
+                wraps[n] = w;
+            }
+            if change <= 1e-13 * size {
+                return Ok((wraps.into_iter().zip(frames).collect(), sweep));
+            }
+            if sweep == MAX_SWEEPS {
+                return Err(PathError::NotConverged {
+                    path: self.name.clone(),
+                    iterations: sweep,
+                    change,
+                });
+            }
+        }
+        Err(PathError::NotConverged {
+            path: self.name.clone(),
+            iterations: MAX_SWEEPS,
+            change: Real::NAN,
+        })
+    }
+
+    /// ∂L/∂q (1 × n_coordinates) at an evaluated state: the envelope-theorem
+    /// sum over straight pieces plus the moving-point terms. Entries of
+    /// dependent coordinates are zero (folded into their independents).
+    pub fn length_gradient(&self, sk: &Skeleton, poses: &Poses, state: &PathState) -> Vec<Real> {
+        self.length_gradient_from(sk, poses, state, None)
+    }
+
+    /// [`Self::length_gradient`] with the origin's Jacobian ∂x₀/∂q (3 × n)
+    /// given (a lumbrical's origin sliding on its host tendon).
+    pub fn length_gradient_from(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        state: &PathState,
+        origin_jacobian: Option<&DMat>,
+    ) -> Vec<Real> {
+        let n = sk.n_coordinates();
+        let mut grad = vec![0.0; n];
+        // each node's Jacobian enters with the sum of the unit vectors of
+        // the pieces it ends (+) and starts (−)
+        let mut weight = vec![Vec3::zeros(); state.nodes.len()];
+        for k in 0..state.nodes.len().saturating_sub(1) {
+            if state.nodes[k].surface_after > 0.0 {
+                continue; // on the surface: no straight piece
+            }
+            let d = state.nodes[k + 1].position - state.nodes[k].position;
+            let len = d.norm();
+            if len <= 0.0 {
+                continue;
+            }
+            let e = d / len;
+            weight[k] -= e;
+            weight[k + 1] += e;
+        }
+        for (k, (node, w)) in state.nodes.iter().zip(&weight).enumerate() {
+            if w.norm() == 0.0 {
+                continue;
+            }
+            if let (0, Some(j)) = (k, origin_jacobian) {
+                add_weighted(&mut grad, j, w);
+                continue;
+            }
+            let x = sk.segment_pose(poses, node.segment);
+            let local = x
+                .inverse_transform_point(&nalgebra::Point3::from(node.position))
+                .coords;
+            let j = sk.point_jacobian(poses, node.segment, &local);
+            add_weighted(&mut grad, &j, w);
+            // moving point: + R ∂p_b/∂q_c
+            if let Some(PointKind::Moving { components }) = node.point.map(|i| &self.points[i].kind)
+            {
+                for (axis, c) in components.iter().enumerate() {
+                    if let Some((coord, f)) = c {
+                        let mut dir = Vec3::zeros();
+                        dir[axis] = f.eval(poses.q()[coord.index()]).1;
+                        let v = x.rotation * dir;
+                        fold_coordinate(sk, poses, &mut grad, *coord, w.dot(&v));
+                    }
+                }
+            }
+        }
+        grad
+    }
+
+    /// Moment arms r = −∂L/∂q [m] (1 × n_coordinates).
+    pub fn moment_arms(&self, sk: &Skeleton, poses: &Poses, state: &PathState) -> Vec<Real> {
+        self.length_gradient(sk, poses, state)
+            .into_iter()
+            .map(|g| -g)
+            .collect()
+    }
+}
+
+/// Add `Jᵀ w` to `grad`.
+fn add_weighted(grad: &mut [Real], j: &DMat, w: &Vec3) {
+    for c in 0..grad.len() {
+        grad[c] += w.x * j[(0, c)] + w.y * j[(1, c)] + w.z * j[(2, c)];
+    }
+}
+
+/// Add a derivative with respect to coordinate `c` to `grad`, folding a
+/// dependent coordinate into its independent one by the chain rule.
+fn fold_coordinate(sk: &Skeleton, poses: &Poses, grad: &mut [Real], c: CoordinateIndex, d: Real) {
+    match sk.coupler_of(c) {
+        Some((ind, g)) => grad[ind.index()] += d * g.eval(poses.q()[ind.index()]).1,
+        None => grad[c.index()] += d,
+    }
+}
+
+/// Length of a polyline with surface stretches [m].
+fn polyline_length(nodes: &[Node]) -> Real {
+    nodes
+        .windows(2)
+        .map(|w| {
+            if w[0].surface_after > 0.0 {
+                w[0].surface_after
+            } else {
+                (w[1].position - w[0].position).norm()
+            }
+        })
+        .sum()
+}
+
+/// A material point of a tendon: the point of `host` at path length `s`
+/// from the host's insertion (its last point), as the tendon slides with
+/// the joints distal to it. Used for lumbricals, which originate on the FDP
+/// tendon (seed 003; AnyBody fixes the origin at the FDP's neutral position
+/// instead).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TendonPoint {
+    /// World position [m].
+    pub position: Vec3,
+    /// ∂x/∂q (3 × n_coordinates) [m/rad].
+    pub jacobian: DMat,
+    /// True when the point lies on a straight piece between two path points
+    /// (the Jacobian is then exact); false on a piece that ends at a contact
+    /// point, where the contact point's sliding is neglected in ∂x/∂q.
+    pub exact: bool,
+}
+
+/// The point of the evaluated `host` path at length `distal_length` [m]
+/// from its insertion, with its Jacobian:
+/// ```text
+/// x = a + (D_a − s) ê,   ê = (b − a)/|b − a|,   D_a = host length from node a to the insertion
+/// ∂x/∂q = J_a + ê ∂D_a/∂q + (D_a − s)(1 − êêᵀ)(J_b − J_a)/|b − a|
+/// ```
+/// for the straight piece a → b that contains it; ∂D_a/∂q is the
+/// envelope-theorem sum over the pieces distal of a.
+pub fn tendon_point(
+    host: &Path,
+    sk: &Skeleton,
+    poses: &Poses,
+    state: &PathState,
+    distal_length: Real,
+) -> Result<TendonPoint, PathError> {
+    let nodes = &state.nodes;
+    let invalid = |m: String| PathError::Invalid {
+        path: host.name.clone(),
+        message: m,
+    };
+    if !(distal_length.is_finite() && distal_length > 0.0) {
+        return Err(invalid(format!(
+            "tendon point distance must be positive, got {distal_length} m"
+        )));
+    }
+    // walk back from the insertion
+    let mut from_end = 0.0;
+    for k in (0..nodes.len().saturating_sub(1)).rev() {
+        let piece = if nodes[k].surface_after > 0.0 {
+            nodes[k].surface_after
+        } else {
+            (nodes[k + 1].position - nodes[k].position).norm()
+        };
+        if from_end + piece >= distal_length {
+            if nodes[k].surface_after > 0.0 {
+                return Err(invalid(format!(
+                    "the tendon point {:.1} mm from the insertion falls on a wrapping surface; place it on a straight stretch",
+                    distal_length * 1e3
+                )));
+            }
+            let (a, b) = (&nodes[k], &nodes[k + 1]);
+            let d = b.position - a.position;
+            let len = d.norm();
+            let e = d / len;
+            let d_a = from_end + piece;
+            let position = a.position + e * (d_a - distal_length);
+            let jac = |node: &Node| {
+                let x = sk.segment_pose(poses, node.segment);
+                let local = x
+                    .inverse_transform_point(&nalgebra::Point3::from(node.position))
+                    .coords;
+                sk.point_jacobian(poses, node.segment, &local)
+            };
+            let (ja, jb) = (jac(a), jac(b));
+            // ∂D_a/∂q: the gradient of the distal sub-path from node a
+            let sub = PathState {
+                nodes: nodes[k..].to_vec(),
+                ..state.clone()
+            };
+            let dd = host.length_gradient_from(sk, poses, &sub, None);
+            let proj = nalgebra::Matrix3::identity() - e * e.transpose();
+            let rel = (&jb - &ja) * (1.0 / len);
+            let mut jacobian = ja.clone();
+            for c in 0..sk.n_coordinates() {
+                let col = Vec3::new(rel[(0, c)], rel[(1, c)], rel[(2, c)]);
+                let v = e * dd[c] + proj * col * (d_a - distal_length);
+                for r in 0..3 {
+                    jacobian[(r, c)] += v[r];
+                }
+            }
+            let exact = a.point.is_some() && b.point.is_some();
+            return Ok(TendonPoint {
+                position,
+                jacobian,
+                exact,
+            });
+        }
+        from_end += piece;
+    }
+    Err(invalid(format!(
+        "the tendon point {:.1} mm from the insertion lies beyond the origin ({:.1} mm of path)",
+        distal_length * 1e3,
+        from_end * 1e3
+    )))
+}

@@ -1,0 +1,177 @@
+//! Wrapping of a path segment over one obstacle, in the obstacle's frame.
+//!
+//! Given the two path points `a` and `b` on either side of the obstacle,
+//! find the shortest path from `a` to `b` that stays outside it:
+//! ```text
+//! a ──straight──▶ enter ──geodesic on the surface──▶ exit ──straight──▶ b
+//! ```
+//! with both straight parts tangent to the surface, or the straight line
+//! a → b when that does not penetrate the obstacle. The length is C¹ in
+//! `a` and `b` through touchdown and lift-off.
+//!
+//! * Sphere and cylinder: exact closed forms (great circle; the helix that
+//!   unrolls to a straight line) in `sphere.rs`, `cylinder.rs`.
+//! * Ellipsoid, torus and the capped ends of finite cylinders: true
+//!   geodesics found by a minimum-length Newton method on the contact
+//!   configuration (Scholz et al. 2015 natural geodesic variations, with the
+//!   minimum-length safeguard) in `geodesic.rs`, `ellipsoid.rs`, `torus.rs`.
+//! * Ring (pulley, sheath opening): the path passes through a disc
+//!   (`ring.rs`).
+//!
+//! Every call is a pure function of its inputs; a warm start only makes it
+//! faster. Failure to converge is an error, never a silent value.
+
+mod cylinder;
+mod ellipsoid;
+pub mod geodesic;
+mod ring;
+mod sphere;
+mod torus;
+
+use crate::shape::Shape;
+use digitus_math::{Real, Vec3};
+
+pub use cylinder::wrap_cylinder;
+pub use ellipsoid::wrap_ellipsoid;
+pub use ring::wrap_ring;
+pub use sphere::wrap_sphere;
+pub use torus::wrap_torus;
+
+/// One wrapping problem, all points in the obstacle's local frame [m].
+#[derive(Clone, Debug)]
+pub struct WrapQuery<'a> {
+    /// The path point before the obstacle.
+    pub a: Vec3,
+    /// The path point after the obstacle.
+    pub b: Vec3,
+    /// Optional side hint: a point on the side of the obstacle the path
+    /// should pass (see each shape for its meaning).
+    pub hint: Option<Vec3>,
+    /// Optional warm start from a previous, nearby solution.
+    pub warm: Option<&'a WarmStart>,
+}
+
+/// State carried from one solution to the next nearby query. Opaque to
+/// callers; it never changes the answer, only the number of iterations.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStart {
+    /// Whether the previous solution was in contact.
+    pub in_contact: bool,
+    /// Previous contact points (local frame).
+    pub enter: Vec3,
+    /// Previous exit point (local frame).
+    pub exit: Vec3,
+    /// Shape-specific solver parameters (e.g. geodesic length and angles).
+    pub params: [Real; 4],
+}
+
+/// The solution of a [`WrapQuery`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Wrap {
+    /// True if the path touches the obstacle (a wrap of zero length at the
+    /// exact moment of touchdown counts as not in contact).
+    pub in_contact: bool,
+    /// Where the path meets the surface (= `a` side tangent point); equal to
+    /// `exit` and to the closest point of the line a-b to the obstacle when
+    /// not in contact.
+    pub enter: Vec3,
+    /// Where the path leaves the surface.
+    pub exit: Vec3,
+    /// Length of the path on the surface, enter → exit [m].
+    pub surface_length: Real,
+    /// How much the path turns on the obstacle [rad]: the arc angle for
+    /// spheres, the angle swept about the axis for cylinders, the total
+    /// turning ∫|t′| ds of the geodesic for ellipsoids, tori and capsule
+    /// ends, the deflection angle for rings.
+    pub wrap_angle: Real,
+    /// Solver iterations (0 for closed forms).
+    pub iterations: usize,
+    /// State for a warm start of the next query.
+    pub warm: WarmStart,
+}
+
+impl Wrap {
+    /// Total length a → enter → (surface) → exit → b [m].
+    pub fn length(&self, a: &Vec3, b: &Vec3) -> Real {
+        if self.in_contact {
+            (self.enter - a).norm() + self.surface_length + (b - self.exit).norm()
+        } else {
+            (b - a).norm()
+        }
+    }
+
+    /// The straight, contact-free solution a → b.
+    pub fn straight(a: &Vec3, b: &Vec3, closest: Vec3) -> Wrap {
+        let _ = (a, b);
+        Wrap {
+            in_contact: false,
+            enter: closest,
+            exit: closest,
+            surface_length: 0.0,
+            wrap_angle: 0.0,
+            iterations: 0,
+            warm: WarmStart::default(),
+        }
+    }
+}
+
+/// Which end of the path segment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum End {
+    /// The point before the obstacle.
+    A,
+    /// The point after the obstacle.
+    B,
+}
+
+/// Why a wrap has no answer.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum WrapError {
+    /// A path point lies inside the obstacle: no path outside exists.
+    #[error("path point {end:?} lies inside the obstacle ({depth:.3e} m deep)")]
+    EndpointInside {
+        /// Which point.
+        end: End,
+        /// How far inside [m].
+        depth: Real,
+    },
+    /// The iterative solver did not converge.
+    #[error("wrapping did not converge after {iterations} iterations (residual {residual:.3e})")]
+    NotConverged {
+        /// Iterations done.
+        iterations: usize,
+        /// Final residual (relative to the obstacle size).
+        residual: Real,
+    },
+    /// The shape parameters are invalid.
+    #[error("invalid obstacle: {0}")]
+    InvalidShape(String),
+    /// An input is NaN or infinite.
+    #[error("non-finite path point or hint")]
+    NonFinite,
+}
+
+/// Wrap over any shape.
+pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
+    if !(q.a.iter().chain(q.b.iter()).all(|x| x.is_finite())
+        && q.hint.is_none_or(|h| h.iter().all(|x| x.is_finite())))
+    {
+        return Err(WrapError::NonFinite);
+    }
+    shape.check().map_err(WrapError::InvalidShape)?;
+    match *shape {
+        Shape::Sphere { radius } => wrap_sphere(radius, q),
+        Shape::Cylinder {
+            radius,
+            half_length,
+        } => wrap_cylinder(radius, half_length, q),
+        Shape::Ellipsoid { semi_axes } => wrap_ellipsoid(&semi_axes, q),
+        Shape::Torus {
+            ring_radius,
+            tube_radius,
+            through,
+        } => wrap_torus(ring_radius, tube_radius, through, q),
+        Shape::Ring { radius } => wrap_ring(radius, q),
+    }
+}
