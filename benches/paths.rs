@@ -25,10 +25,13 @@ fn bench(c: &mut Criterion) {
         segment: seg(n),
         frame,
         shape,
-        hint: Some(Vec3::new(0.02, 0.0, 0.0)),
+        hint: Some(Vec3::new(-0.02, 0.0, 0.0)),
     };
-    // a flexor: metacarpal via point, cylinder at the MCP, second obstacle
-    // at the PIP, proximal via point, insertion on the middle phalanx
+    // an extensor over the dorsal side: metacarpal via points, a cylinder
+    // on the MCP axis, a via point on the proximal phalanx, a second
+    // obstacle on the proximal phalanx (an ellipsoid at the PIP, or a torus
+    // ring the tendon threads), the
+    // insertion on the middle phalanx; MCP and PIP flexed so both wrap
     let mcp_cylinder = obstacle(
         "mcp",
         "proximal2",
@@ -47,15 +50,17 @@ fn bench(c: &mut Criterion) {
             pose(Vec3::new(0.0, -0.0369, 0.0), rotation_xyz([0.0; 3])),
         ),
         (
+            // a dorsal ring the tendon threads (through = true), axis along
+            // the phalanx
             "torus",
             Shape::Torus {
-                ring_radius: 0.009,
-                tube_radius: 0.003,
-                through: false,
+                ring_radius: 0.0025,
+                tube_radius: 0.001,
+                through: true,
             },
             pose(
-                Vec3::new(-0.004, -0.0369, 0.0),
-                rotation_xyz([std::f64::consts::FRAC_PI_2, 0.0, 0.0]),
+                Vec3::new(-0.009, -0.03, 0.0),
+                rotation_xyz([-std::f64::consts::FRAC_PI_2, 0.0, 0.0]),
             ),
         ),
     ];
@@ -72,10 +77,10 @@ fn bench(c: &mut Criterion) {
         let path = Path {
             name: format!("cylinder+{label}"),
             points: vec![
-                point("metacarpal2", Vec3::new(0.009, -0.03, 0.0)),
-                point("metacarpal2", Vec3::new(0.009, -0.05, 0.0)),
-                point("proximal2", Vec3::new(0.008, -0.02, 0.0)),
-                point("middle2", Vec3::new(0.006, -0.01, 0.0)),
+                point("metacarpal2", Vec3::new(-0.009, -0.03, 0.0)),
+                point("metacarpal2", Vec3::new(-0.009, -0.05, 0.0)),
+                point("proximal2", Vec3::new(-0.008, -0.02, 0.0)),
+                point("middle2", Vec3::new(-0.006, -0.01, 0.0)),
             ],
             obstacles: vec![
                 PathObstacle {
@@ -99,6 +104,10 @@ fn bench(c: &mut Criterion) {
                 .iter()
                 .map(|c| c.in_contact)
                 .collect::<Vec<_>>()
+        );
+        assert!(
+            state.contacts.iter().all(|c| c.in_contact),
+            "{label}: both obstacles must wrap"
         );
         c.bench_function(&format!("path/{label}/cold"), |b| {
             b.iter(|| {

@@ -529,6 +529,21 @@ impl Path {
         grad
     }
 
+    /// Lengthening speed L̇ = (∂L/∂q)·q̇ [m/s].
+    pub fn lengthening_speed(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        state: &PathState,
+        qdot: &[Real],
+    ) -> Real {
+        self.length_gradient(sk, poses, state)
+            .iter()
+            .zip(qdot)
+            .map(|(g, v)| g * v)
+            .sum()
+    }
+
     /// Moment arms r = −∂L/∂q [m] (1 × n_coordinates).
     pub fn moment_arms(&self, sk: &Skeleton, poses: &Poses, state: &PathState) -> Vec<Real> {
         self.length_gradient(sk, poses, state)

@@ -1,0 +1,113 @@
+//! Muscle paths in a model: uniform scaling scales lengths and moment arms
+//! by the same factor; lengthening speed is the moment arms times velocity.
+
+use digitus_math::{Iso3, Vec3};
+use digitus_model::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind};
+use digitus_model::{Model, Subject, hand, scale_model};
+use digitus_path::Shape;
+
+fn extensor_model() -> Model {
+    let mut m = hand::default_hand();
+    m.obstacles.push(ObstacleDef {
+        name: "mcp2_cylinder".into(),
+        segment: "proximal2".into(),
+        frame: Iso3::identity(),
+        shape: Shape::Cylinder {
+            radius: 0.007,
+            half_length: Some(0.006),
+        },
+        hint: Some(Vec3::new(-0.02, 0.0, 0.0)),
+    });
+    m.obstacles.push(ObstacleDef {
+        name: "pip2_ellipsoid".into(),
+        segment: "proximal2".into(),
+        frame: Iso3::translation(0.0, -0.0369, 0.0),
+        shape: Shape::Ellipsoid {
+            semi_axes: Vec3::new(0.006, 0.005, 0.008),
+        },
+        hint: Some(Vec3::new(-0.02, 0.0, 0.0)),
+    });
+    let p = |seg: &str, x: f64, y: f64| PointDef {
+        segment: seg.into(),
+        position: Vec3::new(x, y, 0.0),
+        kind: PointDefKind::Fixed,
+    };
+    m.muscles.push(MuscleDef {
+        name: "EXT2".into(),
+        points: vec![
+            p("metacarpal2", -0.009, -0.03),
+            p("metacarpal2", -0.009, -0.05),
+            p("proximal2", -0.008, -0.02),
+            p("middle2", -0.006, -0.01),
+        ],
+        wraps: vec![("mcp2_cylinder".into(), 1), ("pip2_ellipsoid".into(), 2)],
+        origin_on: None,
+    });
+    m
+}
+
+#[test]
+fn uniform_scaling_scales_length_and_moment_arms() {
+    let base = extensor_model();
+    let k = 1.15;
+    let big = scale_model(
+        &base,
+        Subject::new(0.182 * k, 0.085 * k).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let (a, b) = (
+        base.compile().unwrap_or_else(|e| panic!("{e}")),
+        big.compile().unwrap_or_else(|e| panic!("{e}")),
+    );
+    let mut q = a.skeleton.default_q();
+    for (name, v) in [("mcp2_flex", 0.8), ("pip2_flex", 0.9), ("mcp2_abd", 0.05)] {
+        q[a.skeleton
+            .coordinate(name)
+            .unwrap_or_else(|| panic!("{name}"))
+            .index()] = v;
+    }
+    let ga = a
+        .muscle_geometry(&a.skeleton.poses(&q).unwrap_or_else(|e| panic!("{e}")), 0)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let gb = b
+        .muscle_geometry(&b.skeleton.poses(&q).unwrap_or_else(|e| panic!("{e}")), 0)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        ga.state.contacts.iter().all(|c| c.in_contact),
+        "both obstacles wrap"
+    );
+    // lengths and moment arms scale by k to solver precision (1e-10 relative)
+    assert!(
+        (gb.length - k * ga.length).abs() < 1e-10 * ga.length,
+        "{} vs {}",
+        gb.length,
+        k * ga.length
+    );
+    for (ra, rb) in ga.moment_arms.iter().zip(&gb.moment_arms) {
+        assert!(
+            (rb - k * ra).abs() < 1e-10 * (1e-3 + ra.abs()),
+            "{rb} vs {}",
+            k * ra
+        );
+    }
+    // an extensor lengthens with flexion: negative flexion moment arms
+    let mcp = a
+        .skeleton
+        .coordinate("mcp2_flex")
+        .unwrap_or_else(|| panic!())
+        .index();
+    assert!(ga.moment_arms[mcp] < -0.005, "{}", ga.moment_arms[mcp]);
+    // lengthening speed = ∂L/∂q · q̇
+    let qdot: Vec<f64> = (0..q.len()).map(|i| 0.1 * i as f64).collect();
+    let poses = a.skeleton.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+    let v = a.muscles[0]
+        .path
+        .lengthening_speed(&a.skeleton, &poses, &ga.state, &qdot);
+    let expected: f64 = -ga
+        .moment_arms
+        .iter()
+        .zip(&qdot)
+        .map(|(r, w)| r * w)
+        .sum::<f64>();
+    assert!((v - expected).abs() < 1e-15, "{v} vs {expected}");
+}
