@@ -22,7 +22,7 @@
 //! and the same Δz.
 
 use super::sphere::{Vec2, check_inputs, circle_wrap, cross2, hint_sense, straight};
-use super::{End, WarmStart, Wrap, WrapError, WrapQuery};
+use super::{End, WarmStart, Wrap, WrapError, WrapQuery, check_outside, closest_parameter};
 use crate::shape::CapsuleSurface;
 use digitus_math::{Real, Vec3};
 
@@ -91,19 +91,10 @@ pub fn wrap_cylinder(
 fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let (a, b) = (q.a, q.b);
     let (a2, b2) = (Vec2::new(a.x, a.y), Vec2::new(b.x, b.y));
-    for (p, end) in [(&a2, End::A), (&b2, End::B)] {
-        let d = p.norm();
-        if d < r {
-            return Err(WrapError::EndpointInside { end, depth: r - d });
-        }
-    }
+    check_outside([(a2.norm(), End::A), (b2.norm(), End::B)], r)?;
     let d2 = b2 - a2;
     let dd = d2.norm_squared();
-    let t = if dd > 0.0 {
-        (-a2.dot(&d2) / dd).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = closest_parameter(&a2, &d2);
     let closest = a + (b - a) * t;
     if dd == 0.0 {
         return Ok(straight(&a, &b, closest));

@@ -77,12 +77,7 @@ pub fn wrap_ellipsoid(semi_axes: &Vec3, q: &WrapQuery) -> Result<Wrap, WrapError
     }
     // closest approach of the scaled segment to the centre
     let d = b - a;
-    let d2 = d.norm_squared();
-    let u = if d2 > 0.0 {
-        (-a.dot(&d) / d2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let u = super::closest_parameter(&a, &d);
     if (a + d * u).norm_squared() >= 1.0 {
         return Ok(Wrap::straight(&q.a, &q.b, q.a + (q.b - q.a) * u));
     }

@@ -152,6 +152,31 @@ pub enum WrapError {
     NonFinite,
 }
 
+/// Parameter t ∈ [0, 1] of the point a + t·d of a segment closest to the
+/// origin (0 for a degenerate segment).
+pub(crate) fn closest_parameter<const D: usize>(
+    a: &nalgebra::SVector<Real, D>,
+    d: &nalgebra::SVector<Real, D>,
+) -> Real {
+    let dd = d.norm_squared();
+    if dd > 0.0 {
+        (-a.dot(d) / dd).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// `EndpointInside` for the first end whose distance `dist` to the
+/// obstacle's core is below `r`.
+pub(crate) fn check_outside(dist: [(Real, End); 2], r: Real) -> Result<(), WrapError> {
+    for (d, end) in dist {
+        if d < r {
+            return Err(WrapError::EndpointInside { end, depth: r - d });
+        }
+    }
+    Ok(())
+}
+
 /// Wrap over any shape.
 pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
     if !(q.a.iter().chain(q.b.iter()).all(|x| x.is_finite())

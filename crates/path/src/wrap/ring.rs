@@ -27,6 +27,7 @@
 //! X′ = ρ (−sin φ, cos φ, 0),  X″ = −X          (p ∈ {a, b})
 //! ```
 
+use super::closest_parameter;
 use super::sphere::{check_finite, straight};
 use super::{WarmStart, Wrap, WrapError, WrapQuery};
 use digitus_math::{Real, Vec3};
@@ -64,13 +65,7 @@ pub fn wrap_ring(radius: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     // the minimiser of f over the whole plane
     let x0 = if a.z == 0.0 && b.z == 0.0 {
         let d = b - a;
-        let dd = d.norm_squared();
-        let t = if dd > 0.0 {
-            (-a.dot(&d) / dd).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        a + d * t
+        a + d * closest_parameter(&a, &d)
     } else {
         let bz = if same_side { -b.z } else { b.z };
         let t = a.z / (a.z - bz);

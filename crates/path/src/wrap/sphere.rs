@@ -15,7 +15,7 @@
 //! ball, so the length is C¹ through touchdown (θ → 0, the two tangent
 //! points merge with the closest point of the segment).
 
-use super::{End, WarmStart, Wrap, WrapError, WrapQuery};
+use super::{End, WarmStart, Wrap, WrapError, WrapQuery, check_outside, closest_parameter};
 use digitus_math::{Real, Vec3};
 use nalgebra::Vector2;
 use std::f64::consts::TAU;
@@ -147,19 +147,9 @@ pub(super) fn check_finite(q: &WrapQuery) -> Result<(), WrapError> {
 pub fn wrap_sphere(radius: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     check_inputs(radius, q)?;
     let (a, b, r) = (q.a, q.b, radius);
-    for (p, end) in [(&a, End::A), (&b, End::B)] {
-        let d = p.norm();
-        if d < r {
-            return Err(WrapError::EndpointInside { end, depth: r - d });
-        }
-    }
+    check_outside([(a.norm(), End::A), (b.norm(), End::B)], r)?;
     let d = b - a;
-    let dd = d.norm_squared();
-    let t = if dd > 0.0 {
-        (-a.dot(&d) / dd).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = closest_parameter(&a, &d);
     let closest = a + d * t;
     if closest.norm_squared() >= r * r {
         return Ok(straight(&a, &b, closest));
