@@ -258,6 +258,15 @@ fn model_with_flexor(dir: &std::path::Path) -> PathBuf {
          [[muscle.point]]\nsegment = \"metacarpal2\"\nposition_m = [0.008, -0.0633724, 0.0]\n\
          [[muscle.point]]\nsegment = \"proximal2\"\nposition_m = [0.008, -0.010, 0.0]\n",
     );
+    // a second muscle whose middle point is on the path only for MCP
+    // flexion of 30-100 degrees
+    text.push_str(
+        "\n[[muscle]]\nname = \"COND2\"\n\
+         [[muscle.point]]\nsegment = \"metacarpal2\"\nposition_m = [0.008, -0.03, 0.0]\n\
+         [[muscle.point]]\nsegment = \"metacarpal2\"\nposition_m = [0.012, -0.0633724, 0.0]\n\
+         active_when = { coordinate = \"mcp2_flex\", range_deg = [30.0, 100.0] }\n\
+         [[muscle.point]]\nsegment = \"proximal2\"\nposition_m = [0.008, -0.010, 0.0]\n",
+    );
     let path = dir.join("flexor.toml");
     std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
     path

@@ -350,6 +350,10 @@ fn moment_arms(
     let mut angles = Vec::with_capacity(steps);
     let mut lengths = Vec::with_capacity(steps);
     let mut arms = Vec::with_capacity(steps);
+    // model events along the sweep: conditional points switching (a
+    // possible jump in length) and touchdown / lift-off (smooth)
+    let mut events = Vec::new();
+    let mut previous: Option<(Vec<usize>, Vec<bool>)> = None;
     for i in 0..steps {
         let a = from + (to - from) * i as f64 / (steps - 1) as f64;
         let mut q = base.clone();
@@ -359,6 +363,23 @@ fn moment_arms(
         let g = model
             .muscle_geometry(&poses, mi)
             .with_context(|| format!("muscle '{muscle}' at {coordinate} = {a} {unit}"))?;
+        let contacts: Vec<bool> = g.state.contacts.iter().map(|c| c.in_contact).collect();
+        if let Some((active, touching)) = &previous {
+            let path = &model.muscles[mi].path;
+            for k in 0..path.points.len() {
+                if active.contains(&k) != g.state.active.contains(&k) {
+                    let on = g.state.active.contains(&k);
+                    events.push(json!({"angle_deg": a, "event": format!("conditional point {} {}", k + 1, if on { "switches on" } else { "switches off" })}));
+                }
+            }
+            for (j, (was, is)) in touching.iter().zip(&contacts).enumerate() {
+                if was != is {
+                    let name = &path.obstacles[j].obstacle.name;
+                    events.push(json!({"angle_deg": a, "event": format!("{} {name}", if *is { "touchdown on" } else { "lift-off from" })}));
+                }
+            }
+        }
+        previous = Some((g.state.active.clone(), contacts));
         angles.push(a);
         lengths.push(g.length);
         arms.push(g.moment_arms[c.index()]);
@@ -398,6 +419,14 @@ fn moment_arms(
             excursion[i] * 1e3
         );
     }
+    for e in &events {
+        let _ = writeln!(
+            text,
+            "event at {} {unit}: {}",
+            e["angle_deg"],
+            e["event"].as_str().unwrap_or_default()
+        );
+    }
     let mm = |v: &[f64]| v.iter().map(|x| x * 1e3).collect::<Vec<_>>();
     Ok(Report {
         text,
@@ -408,6 +437,7 @@ fn moment_arms(
             "length_m": lengths,
             "moment_arm_mm": mm(&arms),
             "excursion_moment_arm_mm": mm(&excursion),
+            "events": events,
         }),
         messages: Vec::new(),
     })
