@@ -9,8 +9,9 @@ use digitus_body::{
 use digitus_math::function::Function;
 use digitus_math::spatial::Force;
 use digitus_math::{Iso3, Real, Vec3, pose, rotation_xyz};
+use digitus_path::wrap::wrap_torus;
 use digitus_path::{
-    Obstacle, Path, PathObstacle, PathPoint, PathState, PointKind, Shape, tendon_point,
+    Obstacle, Path, PathObstacle, PathPoint, PathState, PointKind, Shape, WrapQuery, tendon_point,
 };
 use rand::{Rng, SeedableRng};
 
@@ -419,5 +420,89 @@ fn lumbrical_moment_arms_include_the_sliding_origin() {
             "lumbrical has a DIP moment arm through the FDP: {}",
             r[3]
         );
+    }
+}
+
+/// A tendon over a torus on the proximal phalanx that touches it twice
+/// (over the tube, across the hole, over the tube again): everything from
+/// the first enter to the last exit moves with the torus, so the envelope
+/// formula of `moment_arms` still holds; it agrees with central finite
+/// differences of the length and with virtual work.
+#[test]
+fn double_torus_contact_moment_arms_agree_three_ways() {
+    let sk = finger();
+    let q0 = vec![0.3, 0.05, 0.4, 0.2];
+    let poses = sk.poses(&q0).unwrap_or_else(|e| panic!("{e}"));
+    // torus frame in the proximal segment: centre 20 mm down the bone, axis
+    // along the segment's X
+    let frame = pose(Vec3::new(0.0, -0.02, 0.0), rotation_xyz([0.0, 1.5, 0.2]));
+    let torus_world = sk.segment_pose(&poses, SegmentIndex(1)) * frame;
+    // the end points in the torus frame (a double contact there), then in
+    // their own segments' frames
+    let mm = 1e-3;
+    let local = |seg: usize, x: Vec3| {
+        let w = torus_world.transform_point(&nalgebra::Point3::from(x));
+        let p = sk
+            .segment_pose(&poses, SegmentIndex(seg))
+            .inverse_transform_point(&w)
+            .coords;
+        point(seg, p.x, p.y, p.z)
+    };
+    let obstacle = Obstacle {
+        name: "torus".into(),
+        segment: SegmentIndex(1),
+        frame,
+        shape: Shape::Torus {
+            ring_radius: 7.5 * mm,
+            tube_radius: 3.5 * mm,
+            through: false,
+        },
+        hint: None,
+    };
+    let path = Path {
+        name: "double".into(),
+        points: vec![
+            local(0, Vec3::new(-8.0, 16.9, 1.0) * mm),
+            local(2, Vec3::new(4.1, -10.9, 0.5) * mm),
+        ],
+        obstacles: vec![PathObstacle { obstacle, after: 0 }],
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for k in 0..6 {
+        let q: Vec<Real> = if k == 0 {
+            q0.clone()
+        } else {
+            q0.iter()
+                .map(|x| x + rng.random_range(-0.02..0.02))
+                .collect()
+        };
+        let poses = sk.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+        let state = path
+            .evaluate(&sk, &poses, None)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(state.contacts[0].in_contact);
+        // a double contact: the wrap's stretch enter → exit is longer than
+        // its first geodesic (`warm.params[3]`)
+        let tw = sk.segment_pose(&poses, SegmentIndex(1)) * frame;
+        let end = |p: &PathPoint| {
+            let w = sk.segment_pose(&poses, p.segment) * nalgebra::Point3::from(p.position);
+            tw.inverse_transform_point(&w).coords
+        };
+        let w = wrap_torus(
+            7.5 * mm,
+            3.5 * mm,
+            false,
+            &WrapQuery {
+                a: end(&path.points[0]),
+                b: end(&path.points[1]),
+                hint: None,
+                warm: None,
+            },
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert!(w.surface_length > 1.5 * w.warm.params[3], "touches twice");
+        let m = path.moment_arms(&sk, &poses, &state);
+        assert!(m.iter().any(|x| x.abs() > 1e-4), "{m:?}");
+        check_three_ways(&path, &sk, &q, 1e-9);
     }
 }

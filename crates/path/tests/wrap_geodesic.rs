@@ -6,7 +6,7 @@ mod common;
 use common::{Settings, brute_force};
 use digitus_math::Vec3;
 use digitus_path::shape::{CapsuleSurface, EllipsoidSurface, ImplicitSurface, TorusSurface};
-use digitus_path::wrap::geodesic::{trace, wrap_implicit};
+use digitus_path::wrap::geodesic::{shoot, trace, wrap_implicit};
 use digitus_path::wrap::{End, wrap_ellipsoid, wrap_sphere, wrap_torus};
 use digitus_path::{Wrap, WrapError, WrapQuery};
 use rand::{Rng, SeedableRng};
@@ -27,15 +27,50 @@ fn rel(x: f64, y: f64) -> f64 {
     (x - y).abs() / y.abs()
 }
 
+/// Whether a wrap touches twice: its stretch enter → exit is longer than
+/// its first geodesic (`warm.params[3]`).
+fn is_double(w: &Wrap) -> bool {
+    w.in_contact && w.surface_length > w.warm.params[3] * (1.0 + 1e-9) + 1e-15
+}
+
 /// The contact part of a solution as points (enter, geodesic, exit), to seed
 /// the brute force in the solution's homotopy class (a coarse seed can
-/// tunnel through a thin tube between its vertices).
+/// tunnel through a thin tube between its vertices). A double contact is
+/// rebuilt from its first geodesic (enter, `warm.params`), the middle
+/// straight part along that geodesic's end tangent up to where the ray
+/// touches the surface (the minimum of |F| along it) and the second
+/// geodesic, which continues the ray for the rest of `surface_length`.
 fn contact_points<S: ImplicitSurface>(s: &S, size: f64, w: &Wrap) -> Vec<Vec3> {
     if !w.in_contact {
         return vec![w.enter];
     }
     let t0 = Vec3::new(w.warm.params[0], w.warm.params[1], w.warm.params[2]);
-    trace(s, size, &w.enter, &t0, w.surface_length, 64).unwrap()
+    if !is_double(w) {
+        return trace(s, size, &w.enter, &t0, w.surface_length, 64).unwrap();
+    }
+    let l1 = w.warm.params[3];
+    let mut out = trace(s, size, &w.enter, &t0, l1, 64).unwrap();
+    let g = shoot(s, size, &w.enter, &t0, l1).unwrap();
+    let rest = w.surface_length - l1;
+    let f = |u: f64| s.value(&(g.end + g.end_tangent * (u * rest))).abs();
+    let n = 4000;
+    let k = (1..n)
+        .min_by(|&i, &j| f(i as f64 / n as f64).total_cmp(&f(j as f64 / n as f64)))
+        .unwrap();
+    let (mut lo, mut hi) = ((k - 1) as f64 / n as f64, (k + 1) as f64 / n as f64);
+    for _ in 0..100 {
+        let (m1, m2) = (lo + (hi - lo) / 3.0, hi - (hi - lo) / 3.0);
+        if f(m1) < f(m2) { hi = m2 } else { lo = m1 }
+    }
+    let lm = 0.5 * (lo + hi) * rest;
+    let p2 = g.end + g.end_tangent * lm;
+    let second = trace(s, size, &p2, &g.end_tangent, rest - lm, 64).unwrap();
+    assert!(
+        (second[second.len() - 1] - w.exit).norm() < 1e-3 * size,
+        "the rebuilt second contact ends at the exit"
+    );
+    out.extend(second);
+    out
 }
 
 /// Brute-force length seeded with the solution's path.
@@ -247,7 +282,7 @@ fn torus_against_brute_force(through: bool, seed: u64) -> (usize, usize) {
                     );
                     solved += 1;
                 }
-                // a path touching twice is refused, never a silent value
+                // (paths touching twice used to be refused; none is now)
                 Err(WrapError::NotConverged { .. }) => refused += 1,
                 Err(e) => panic!("unexpected {e:?}"),
             }
@@ -263,7 +298,7 @@ fn torus_against_brute_force(through: bool, seed: u64) -> (usize, usize) {
 fn torus_over_the_tube_matches_brute_force() {
     let (solved, refused) = torus_against_brute_force(false, 30);
     assert!(
-        solved >= 18 && refused <= 6,
+        solved == 24 && refused == 0,
         "{solved} solved, {refused} refused"
     );
 }
@@ -272,7 +307,7 @@ fn torus_over_the_tube_matches_brute_force() {
 fn torus_through_the_hole_matches_brute_force() {
     let (solved, refused) = torus_against_brute_force(true, 40);
     assert!(
-        solved >= 18 && refused <= 6,
+        solved == 24 && refused == 0,
         "{solved} solved, {refused} refused"
     );
 }
@@ -764,4 +799,159 @@ fn degenerate_inputs_give_typed_errors_or_values() {
     )
     .unwrap();
     assert!(rel(w.length(&far, &-far), good.length(&far, &-far)) < 1e-12);
+}
+
+fn torus_reference(big: f64, r: f64, a: Vec3, b: Vec3, w: &Wrap) -> f64 {
+    let (inside, project) = common::torus(big, r);
+    let s = TorusSurface {
+        ring_radius: big,
+        tube_radius: r,
+    };
+    reference(&inside, &project, a, b, &contact_points(&s, r, w))
+}
+
+#[test]
+fn torus_double_contact_matches_brute_force() {
+    // both points near the torus plane on opposite sides of the axis: the
+    // segment cuts the tube twice, the path goes over the tube, across the
+    // hole and over the tube again (formerly refused)
+    let (big, r) = (7.5 * MM, 3.5 * MM);
+    let mut worst: f64 = 0.0;
+    for (za, zb) in [(0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (1.0, 1.0), (0.0, -1.0)] {
+        let a = Vec3::new(-8.0, 16.9, za) * MM;
+        let b = Vec3::new(4.1, -10.9, zb) * MM;
+        let w = wrap_torus(big, r, false, &query(a, b)).unwrap();
+        assert!(is_double(&w), "{za} {zb}: touches twice");
+        let bf = torus_reference(big, r, a, b, &w);
+        let e = rel(w.length(&a, &b), bf);
+        worst = worst.max(e);
+        assert!(e < 1e-7, "{za} {zb}: {} vs {bf} ({e:e})", w.length(&a, &b));
+        // swapping a and b
+        let ba = wrap_torus(big, r, false, &query(b, a)).unwrap();
+        assert!(rel(ba.length(&b, &a), w.length(&a, &b)) < 1e-12);
+        if (za, zb) != (0.0, 0.0) {
+            // (in the plane, over the top and under the bottom tie)
+            assert!((ba.enter - w.exit).norm() < 1e-9 * MM, "{za} {zb}");
+            assert!((ba.exit - w.enter).norm() < 1e-9 * MM, "{za} {zb}");
+            assert!((ba.wrap_angle - w.wrap_angle).abs() < 1e-9);
+        }
+    }
+    println!("torus double contact example vs brute force: worst {worst:.1e}");
+}
+
+#[test]
+fn torus_random_double_contacts_match_brute_force() {
+    // over: a and b near the plane on opposite sides of the axis; through:
+    // a above, b below, on opposite sides, the segment clipping the inner
+    // tube on both
+    let mut rng = ChaCha8Rng::seed_from_u64(60);
+    let mut worst: f64 = 0.0;
+    for through in [false, true] {
+        let mut doubles = 0;
+        for (big, r) in [(7.5, 3.5), (8.0, 3.0), (10.0, 2.5), (6.0, 2.0)] {
+            let (big, r) = (big * MM, r * MM);
+            let theta: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            let delta: f64 = rng.random_range(-0.15..0.15);
+            let (ra, rb) = (
+                rng.random_range(1.3..2.2) * big,
+                rng.random_range(1.3..2.2) * big,
+            );
+            let (za, zb) = if through {
+                (
+                    rng.random_range(0.3..1.0) * r,
+                    -rng.random_range(0.3..1.0) * r,
+                )
+            } else {
+                (
+                    rng.random_range(-0.4..0.4) * r,
+                    rng.random_range(-0.4..0.4) * r,
+                )
+            };
+            let phi = theta + std::f64::consts::PI + delta;
+            let a = Vec3::new(ra * theta.cos(), ra * theta.sin(), za);
+            let b = Vec3::new(rb * phi.cos(), rb * phi.sin(), zb);
+            let w = wrap_torus(big, r, through, &query(a, b))
+                .unwrap_or_else(|e| panic!("{through} {a:?} {b:?}: {e:?}"));
+            doubles += usize::from(is_double(&w));
+            let bf = torus_reference(big, r, a, b, &w);
+            let e = rel(w.length(&a, &b), bf);
+            worst = worst.max(e);
+            assert!(
+                e < 1e-7,
+                "{through} a {a:?} b {b:?}: {} vs {bf} ({e:e})",
+                w.length(&a, &b)
+            );
+            let ba = wrap_torus(big, r, through, &query(b, a)).unwrap();
+            assert!(rel(ba.length(&b, &a), w.length(&a, &b)) < 1e-12);
+        }
+        assert!(
+            doubles >= 3,
+            "through {through}: {doubles} of 4 touch twice"
+        );
+    }
+    println!("torus random double contacts vs brute force: worst {worst:.1e}");
+}
+
+#[test]
+fn torus_single_to_double_contact_is_smooth() {
+    // b moves down until the straight part after the first contact meets
+    // the tube on the other side of the axis (over), or until the path
+    // threading the hole meets the inner tube a second time (through)
+    let (big, r) = (7.5 * MM, 3.5 * MM);
+    let cases: Vec<(Solve, Vec3, Vec3, f64, f64)> = vec![
+        (
+            Box::new(move |q: &WrapQuery| wrap_torus(big, r, false, q)),
+            Vec3::new(-8.0, 16.9, 1.0) * MM,
+            Vec3::new(4.1, -10.9, 0.0) * MM,
+            3.0 * MM,
+            3.6 * MM,
+        ),
+        (
+            Box::new(move |q: &WrapQuery| wrap_torus(big, r, true, q)),
+            Vec3::new(-8.0, 16.9, 6.0) * MM,
+            Vec3::new(4.1, -10.9, 0.0) * MM,
+            -6.0 * MM,
+            -7.0 * MM,
+        ),
+    ];
+    let h = 1e-6;
+    for (solve, a, b0, double_at, single_at) in cases {
+        let at = |z: f64| b0 + Vec3::z() * z;
+        let double =
+            |z: f64| is_double(&solve(&query(a, at(z))).unwrap_or_else(|e| panic!("{z}: {e:?}")));
+        let (mut lo, mut hi) = (single_at, double_at);
+        assert!(!double(lo) && double(hi));
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            if double(m) { hi = m } else { lo = m }
+        }
+        let step = h * (double_at - single_at).signum();
+        let bs: Vec<Vec3> = (-60..=60)
+            .map(|k| at(lo + (k as f64 + 0.5) * step))
+            .collect();
+        let kinds: Vec<bool> = bs
+            .iter()
+            .map(|b| is_double(&solve(&query(a, *b)).unwrap()))
+            .collect();
+        assert!(kinds.iter().any(|&x| x) && kinds.iter().any(|&x| !x));
+        // warm-started sweeps both ways agree with each other
+        let fwd = sweep(&solve, a, &bs);
+        let mut back = sweep(&solve, a, &bs.iter().rev().copied().collect::<Vec<_>>());
+        back.reverse();
+        for (f, b) in fwd.iter().zip(&back) {
+            assert!(rel(f.0, b.0) < 1e-12, "forward {f:?} backward {b:?}");
+        }
+        let d: Vec<f64> = fwd.windows(2).map(|w| (w[1].0 - w[0].0) / h).collect();
+        // C¹: L'' jumps where the second contact appears (here from about
+        // 50 to 240 /m, 1/L'' of the order of the middle straight part),
+        // but L' does not: a kink would jump by O(1), not O(h)
+        for k in 1..d.len() {
+            assert!(d[k].abs() <= 1.0 + 1e-6, "{}", d[k]);
+            assert!(
+                (d[k] - d[k - 1]).abs() < 1000.0 * h,
+                "derivative jumps by {:e} at {k}",
+                d[k] - d[k - 1]
+            );
+        }
+    }
 }

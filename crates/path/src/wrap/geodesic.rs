@@ -87,7 +87,7 @@
 //! * the cable must press on the surface, `κ ≥ 0` along the geodesic, and
 //!   the straight parts must not re-enter the obstacle (sampled every
 //!   size/4 with golden-section refinement): otherwise the shortest path
-//!   touches the obstacle more than once, which is not modelled;
+//!   touches the obstacle more than once (see *Two contacts*);
 //! * the front ends may give several guesses: every one is solved from
 //!   cold and the shortest accepted solution kept. A warm solution stands
 //!   for the cold starts it lies near (within 2·size, plus half the guessed
@@ -96,6 +96,26 @@
 //!   kept, as cold. (If two different local minima lie within that
 //!   distance of one start, warm and cold can pick different ones; that
 //!   needs two solutions within a few sizes of each other.)
+//!
+//! # Two contacts
+//!
+//! [`wrap_implicit_double`]: `a → P₁ → (ℓ₁) → Q₁ → P₂ → (ℓ₂) → Q₂ → b`,
+//! all three straight parts tangent. Contact 1 has the residuals above with
+//! `b` replaced by `P₂`, contact 2 with `a` replaced by `Q₁`: 8 residual
+//! angles in the 8 unknowns of both geodesics. The Jacobian is block
+//! diagonal (the single-contact blocks) plus the coupling through the
+//! middle straight part: contact 1's exit residuals move with `dP₂` of
+//! contact 2's variations, contact 2's enter residuals with `dQ₁` of
+//! contact 1's (the residuals' gradients with respect to the far ends are
+//! analytic, `de = ∓(I − e eᵀ) dx / l`). Trust region and line search per
+//! contact as above. Accepted only if both lengths are positive (at zero
+//! the path is a single contact whose straight part just touches, which
+//! the single-contact solver accepts: the length is C¹ through the
+//! change), all straight parts point forwards and stay outside, `κ ≥ 0` on
+//! both geodesics and (without a hint) the sideways Jacobi field of the
+//! whole path from `a`, carried through both geodesics and the middle
+//! straight part, stays positive up to `Q₂` and is not negative at `b`.
+//! Always solved from cold (a warm start holds one contact).
 
 use super::{End, WarmStart, Wrap, WrapError, WrapQuery};
 use crate::shape::ImplicitSurface;
@@ -231,7 +251,8 @@ pub fn trace<S: ImplicitSurface>(
 /// or a sideways Jacobi field vanishing before `b`), negative normal
 /// curvature `κ < 0` somewhere on the geodesic (a taut path would lift off
 /// there: the shortest path touches the obstacle more than once) or a
-/// straight part re-entering the obstacle (also a second contact);
+/// straight part re-entering the obstacle (also a second contact: see
+/// [`wrap_implicit_double`]);
 /// [`WrapError::NonFinite`] for non-finite input.
 pub fn wrap_implicit<S: ImplicitSurface>(
     surface: &S,
@@ -256,6 +277,22 @@ pub(crate) fn wrap_implicit_checked<S: ImplicitSurface>(
     q: &WrapQuery,
     guesses: &[Option<(Vec3, Vec3)>],
     check: &dyn Fn(&Wrap) -> bool,
+) -> Result<Wrap, WrapError> {
+    wrap_implicit_collect(surface, size, q, guesses, check, &mut Vec::new())
+}
+
+/// [`wrap_implicit_checked`], also collecting into `reentering` the
+/// `(enter, exit)` of every converged solution from a cold start that was
+/// refused only because a straight part re-enters the obstacle (the single
+/// contact of a path that touches it twice: the starting split for
+/// [`wrap_implicit_double`]).
+pub(crate) fn wrap_implicit_collect<S: ImplicitSurface>(
+    surface: &S,
+    size: Real,
+    q: &WrapQuery,
+    guesses: &[Option<(Vec3, Vec3)>],
+    check: &dyn Fn(&Wrap) -> bool,
+    reentering: &mut Vec<(Vec3, Vec3)>,
 ) -> Result<Wrap, WrapError> {
     if !(size.is_finite() && size > 0.0) {
         return Err(WrapError::InvalidShape(format!(
@@ -332,7 +369,26 @@ pub(crate) fn wrap_implicit_checked<S: ImplicitSurface>(
     }
     let mut error = not_converged(iterations, Real::INFINITY);
     for start in pending {
-        match attempt(start, &mut iterations) {
+        let solved = problem.solve(start, &mut iterations);
+        if let Ok(s) = &solved {
+            let e = &s.eval;
+            if e.cfg.len > ON_SURFACE * size
+                && !(problem.clear(&q.a, &e.cfg.p) && problem.clear(&e.geo.end, &q.b))
+            {
+                reentering.push((e.cfg.p, e.geo.end));
+                error = not_converged(iterations, e.r.amax().max(RESIDUAL_TOL));
+                continue;
+            }
+        }
+        let result = solved.and_then(|s| {
+            let w = problem.finish(&s, iterations)?;
+            if check(&w) {
+                Ok(w)
+            } else {
+                Err(not_converged(iterations, s.eval.r.amax().max(RESIDUAL_TOL)))
+            }
+        });
+        match result {
             Ok(w) => {
                 if shorter(&w, &best) {
                     best = Some(w);
@@ -704,6 +760,13 @@ struct Eval {
     /// The sideways Jacobi field of the whole path from `a`
     /// (`J(a) = 0, J'(a) = 1`) at `Q` and at `b` [m].
     spread: (Real, Real),
+    /// Gradients of the residuals `r₀, r₁` with respect to `a` and of
+    /// `r₂, r₃` with respect to `b` [rad/m] (the coupling of two contacts).
+    dr_da: [Vec3; 2],
+    dr_db: [Vec3; 2],
+    /// `dP` and `dQ` of the four natural variations.
+    dps: [Vec3; 4],
+    dqs: [Vec3; 4],
 }
 
 /// A converged solution.
@@ -728,7 +791,7 @@ struct Frame {
     h: Mat3,
 }
 
-impl<S: ImplicitSurface> Problem<'_, S> {
+impl<'s, S: ImplicitSurface> Problem<'s, S> {
     fn frame(&self, x: &Vec3) -> Option<Frame> {
         let g = self.surface.gradient(x);
         let gn = g.norm();
@@ -809,11 +872,33 @@ impl<S: ImplicitSurface> Problem<'_, S> {
                 jac[(i, k)] = (xs[i] * dys[i] - ys[i] * dxs[i]) / (xs[i] * xs[i] + ys[i] * ys[i]);
             }
         }
+        // d atan2(y, x) for moves of the far ends of the straight parts:
+        // de_a = −(I − e_a e_aᵀ) da / |P − a|, de_b = (I − e_b e_bᵀ) db / |b − Q|
+        let grad = |e: &Vec3, l: Real, x: Real, y: Real, ny: &Vec3, nx: &Vec3| {
+            let gy = (ny - e * e.dot(ny)) / l;
+            let gx = (nx - e * e.dot(nx)) / l;
+            (gy * x - gx * y) / (x * x + y * y)
+        };
+        let dr_da = [
+            -grad(&ea, la, xa, ys[0], &n0, &t0),
+            -grad(&ea, la, xa, ys[1], &b0, &t0),
+        ];
+        let dr_db = [
+            grad(&eb, lb, xb, ys[2], &n1, &t1),
+            grad(&eb, lb, xb, ys[3], &b1, &t1),
+        ];
+        let dps = variations.map(|v| v.0);
+        let dqs = variations.map(|v| v.2);
         r.iter()
             .chain(jac.iter())
+            .chain(dr_da.iter().chain(&dr_db).flat_map(|v| v.iter()))
             .all(|v| v.is_finite())
             .then_some(Eval {
                 cfg,
+                dr_da,
+                dr_db,
+                dps,
+                dqs,
                 forward: (xa, xb),
                 spread: (la * ja + jb, la * ja + jb + lb * (la * dja + djb)),
                 geo,
@@ -1005,5 +1090,316 @@ impl<S: ImplicitSurface> Problem<'_, S> {
                 params: [t.x, t.y, t.z, e.cfg.len],
             },
         })
+    }
+}
+
+/// The shortest path that touches the obstacle twice,
+/// `a → P₁ → (geodesic ℓ₁) → Q₁ → P₂ → (geodesic ℓ₂) → Q₂ → b`, all three
+/// straight parts tangent (see the module doc: Newton's method on both
+/// contacts together, 8 unknowns and 8 residual angles).
+///
+/// `guesses` are approximate `[(P₁, Q₁), (P₂, Q₂)]` pairs (they fix the
+/// sides); every one is solved from cold and the shortest accepted path
+/// kept. `q.warm` is not used. `q.hint` only tells whether the path is held
+/// on a side (the stability check is then skipped), as in
+/// [`wrap_implicit`].
+///
+/// Result: `enter = P₁`, `exit = Q₂`, `surface_length = ℓ₁ + |P₂ − Q₁| +
+/// ℓ₂` (everything between enter and exit, so that [`Wrap::length`] is the
+/// path's length), `wrap_angle` the total turning of both geodesics,
+/// `warm.params = [t₀ of contact 1, ℓ₁]` (so `surface_length >
+/// warm.params[3]` tells a double contact from a single one).
+///
+/// Errors: as [`wrap_implicit`]; a path whose second contact vanishes
+/// (`ℓ₁` or `ℓ₂ ≤ 0`: a single contact, to be solved as such) or
+/// whose straight parts re-enter the obstacle is refused with
+/// [`WrapError::NotConverged`].
+pub fn wrap_implicit_double<S: ImplicitSurface>(
+    surface: &S,
+    size: Real,
+    q: &WrapQuery,
+    guesses: &[[(Vec3, Vec3); 2]],
+) -> Result<Wrap, WrapError> {
+    wrap_implicit_double_checked(surface, size, q, guesses, &|_, _| true)
+}
+
+/// [`wrap_implicit_double`] with an extra acceptance test of the solution,
+/// given the path's points from `enter` to `exit` (the integration points
+/// of both geodesics; the middle straight part joins the two runs).
+pub(crate) fn wrap_implicit_double_checked<S: ImplicitSurface>(
+    surface: &S,
+    size: Real,
+    q: &WrapQuery,
+    guesses: &[[(Vec3, Vec3); 2]],
+    check: &dyn Fn(&Wrap, &[Vec3]) -> bool,
+) -> Result<Wrap, WrapError> {
+    if !(size.is_finite() && size > 0.0) {
+        return Err(WrapError::InvalidShape(format!(
+            "size must be positive, got {size} m"
+        )));
+    }
+    let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+    if !(finite(&q.a) && finite(&q.b))
+        || guesses
+            .iter()
+            .flatten()
+            .any(|(p, r)| !(finite(p) && finite(r)))
+    {
+        return Err(WrapError::NonFinite);
+    }
+    for (end, x) in [(End::A, &q.a), (End::B, &q.b)] {
+        let d = signed_distance(surface, x);
+        if d.is_nan() || d <= ON_SURFACE * size {
+            return Err(WrapError::EndpointInside {
+                end,
+                depth: (-d).max(0.0),
+            });
+        }
+    }
+    let problem = Problem {
+        surface,
+        size,
+        a: q.a,
+        b: q.b,
+        free: q.hint.is_none(),
+    };
+    let mut iterations = 0;
+    let mut best: Option<Wrap> = None;
+    let mut error = not_converged(0, Real::INFINITY);
+    for [(p1, q1), (p2, q2)] in guesses {
+        let starts = (
+            problem.with_ends(q.a, *p2).start_guess(p1, q1),
+            problem.with_ends(*q1, q.b).start_guess(p2, q2),
+        );
+        let (Some(c1), Some(c2)) = starts else {
+            continue;
+        };
+        let result = problem
+            .solve_double([c1, c2], &mut iterations)
+            .and_then(|d| problem.finish_double(&d, iterations));
+        match result {
+            Ok((w, points)) if check(&w, &points) => {
+                if best
+                    .as_ref()
+                    .is_none_or(|b| w.length(&q.a, &q.b) < b.length(&q.a, &q.b))
+                {
+                    best = Some(w);
+                }
+            }
+            Ok(_) => error = not_converged(iterations, RESIDUAL_TOL),
+            Err(e) => error = e,
+        }
+    }
+    match best {
+        Some(mut w) => {
+            w.iterations = iterations;
+            Ok(w)
+        }
+        None => Err(match error {
+            WrapError::NotConverged { residual, .. } => not_converged(iterations, residual),
+            e => e,
+        }),
+    }
+}
+
+type Vector8 = nalgebra::SVector<Real, 8>;
+type Matrix8 = nalgebra::SMatrix<Real, 8, 8>;
+
+/// Two contacts with their geodesics, the residual and the Jacobian.
+#[derive(Clone, Debug)]
+struct DoubleEval {
+    /// Contact 1 with the straight parts `a → P₁` and `Q₁ → P₂`.
+    first: Eval,
+    /// Contact 2 with the straight parts `Q₁ → P₂` and `Q₂ → b`.
+    second: Eval,
+    r: Vector8,
+    jac: Matrix8,
+}
+
+impl<'s, S: ImplicitSurface> Problem<'s, S> {
+    /// The same obstacle with other ends of the straight parts.
+    fn with_ends(&self, a: Vec3, b: Vec3) -> Problem<'s, S> {
+        Problem {
+            surface: self.surface,
+            size: self.size,
+            a,
+            b,
+            free: self.free,
+        }
+    }
+
+    /// Both contacts: contact 1 sees `P₂` as its far end, contact 2 sees
+    /// `Q₁`; the coupling blocks of the Jacobian are the residuals'
+    /// gradients with respect to those ends times the variations' `dP₂`
+    /// and `dQ₁`.
+    fn evaluate_double(&self, c: [Config; 2]) -> Option<DoubleEval> {
+        let first = self.with_ends(self.a, c[1].p).evaluate(c[0])?;
+        let second = self.with_ends(first.geo.end, self.b).evaluate(c[1])?;
+        let mut r = Vector8::zeros();
+        let mut jac = Matrix8::zeros();
+        for i in 0..4 {
+            r[i] = first.r[i];
+            r[i + 4] = second.r[i];
+            for k in 0..4 {
+                jac[(i, k)] = first.jac[(i, k)];
+                jac[(i + 4, k + 4)] = second.jac[(i, k)];
+            }
+        }
+        for i in 0..2 {
+            for k in 0..4 {
+                // contact 1's exit residuals move with P₂
+                jac[(i + 2, k + 4)] = first.dr_db[i].dot(&second.dps[k]);
+                // contact 2's enter residuals move with Q₁
+                jac[(i + 4, k)] = second.dr_da[i].dot(&first.dqs[k]);
+            }
+        }
+        jac.iter().all(|v| v.is_finite()).then_some(DoubleEval {
+            first,
+            second,
+            r,
+            jac,
+        })
+    }
+
+    fn residual_tol_double(&self, e: &DoubleEval) -> Real {
+        let q1 = e.first.geo.end;
+        self.with_ends(self.a, e.second.cfg.p)
+            .residual_tol(&e.first)
+            .max(self.with_ends(q1, self.b).residual_tol(&e.second))
+    }
+
+    /// Newton's method on both contacts (trust region and line search as
+    /// in [`Self::solve`], per contact).
+    fn solve_double(
+        &self,
+        start: [Config; 2],
+        iterations: &mut usize,
+    ) -> Result<DoubleEval, WrapError> {
+        let mut e = self
+            .evaluate_double(start)
+            .ok_or(not_converged(*iterations, Real::INFINITY))?;
+        for _ in 0..MAX_ITERATIONS {
+            let res = e.r.amax();
+            if res <= self.residual_tol_double(&e) {
+                return self.accept_double(e, *iterations);
+            }
+            *iterations += 1;
+            let rhs = -e.r;
+            let d = match e.jac.lu().solve(&rhs) {
+                Some(d) if d.iter().all(|v| v.is_finite()) => d,
+                _ => e
+                    .jac
+                    .svd(true, true)
+                    .solve(&rhs, 1e-14)
+                    .map_err(|_| not_converged(*iterations, res))?,
+            };
+            let mut worst: Real = 0.0;
+            for (j, c) in [&e.first.cfg, &e.second.cfg].into_iter().enumerate() {
+                let scale = [
+                    MAX_SHIFT * self.size,
+                    MAX_SHIFT * self.size,
+                    MAX_TURN,
+                    MAX_SHIFT * self.size.max(0.5 * c.len.abs()),
+                ];
+                for k in 0..4 {
+                    worst = worst.max(d[4 * j + k].abs() / scale[k]);
+                }
+            }
+            let mut d = if worst > 1.0 { d / worst } else { d };
+            let merit = e.r.norm_squared();
+            let mut next = None;
+            for _ in 0..16 {
+                let d1 = Vector4::new(d[0], d[1], d[2], d[3]);
+                let d2 = Vector4::new(d[4], d[5], d[6], d[7]);
+                let trial = self
+                    .step(&e.first, &d1)
+                    .zip(self.step(&e.second, &d2))
+                    .and_then(|(c1, c2)| self.evaluate_double([c1, c2]));
+                if let Some(n) = trial {
+                    if n.r.norm_squared() < merit {
+                        next = Some(n);
+                        break;
+                    }
+                }
+                d *= 0.5;
+            }
+            match next {
+                Some(n) => e = n,
+                None => return Err(not_converged(*iterations, res)),
+            }
+        }
+        Err(not_converged(*iterations, e.r.amax()))
+    }
+
+    /// Checks of a converged double contact: both straight parts of each
+    /// contact forwards, both lengths positive, `κ ≥ 0` on both geodesics,
+    /// and (without a hint) no conjugate point and the sideways Jacobi field
+    /// of the whole path from `a` positive at `Q₁`, `P₂`, `Q₂` and not
+    /// negative at `b`.
+    fn accept_double(&self, e: DoubleEval, iterations: usize) -> Result<DoubleEval, WrapError> {
+        let (g1, g2) = (&e.first.geo, &e.second.geo);
+        let la = (e.first.cfg.p - self.a).norm();
+        let lm = (e.second.cfg.p - g1.end).norm();
+        let lb = (self.b - g2.end).norm();
+        let total = la + e.first.cfg.len + lm + e.second.cfg.len + lb;
+        // (J, J') along the path: straight parts add l·J', a geodesic maps
+        // (J, J') to (J J_A + J' J_B, J J_A' + J' J_B')
+        let through = |(j, dj): (Real, Real), g: &Geodesic| {
+            let [ja, dja, jb, djb] = g.jacobi;
+            (j * ja + dj * jb, j * dja + dj * djb)
+        };
+        let at_q1 = through((la, 1.0), g1);
+        let at_p2 = (at_q1.0 + lm * at_q1.1, at_q1.1);
+        let at_q2 = through(at_p2, g2);
+        let at_b = at_q2.0 + lb * at_q2.1;
+        let stable = !g1.conjugate
+            && !g2.conjugate
+            && at_q1.0 > 0.0
+            && at_p2.0 > 0.0
+            && at_q2.0 > 0.0
+            && at_b >= -ON_SURFACE * total;
+        let contact_ok = |x: &Eval| {
+            x.forward.0 > 0.0
+                && x.forward.1 > 0.0
+                && x.cfg.len > 0.0
+                && x.geo.min_curvature >= -ON_SURFACE / self.size
+        };
+        if contact_ok(&e.first) && contact_ok(&e.second) && (stable || !self.free) {
+            Ok(e)
+        } else {
+            Err(not_converged(iterations, e.r.amax().max(RESIDUAL_TOL)))
+        }
+    }
+
+    /// The wrap of a double contact and its points from `P₁` to `Q₂`.
+    fn finish_double(
+        &self,
+        e: &DoubleEval,
+        iterations: usize,
+    ) -> Result<(Wrap, Vec<Vec3>), WrapError> {
+        let refused = || not_converged(iterations, e.r.amax().max(RESIDUAL_TOL));
+        let (c1, c2) = (&e.first.cfg, &e.second.cfg);
+        let (q1, q2) = (e.first.geo.end, e.second.geo.end);
+        if !(self.clear(&self.a, &c1.p) && self.clear(&q1, &c2.p) && self.clear(&q2, &self.b)) {
+            return Err(refused());
+        }
+        let mut points = step_points(self.surface, self.size, &c1.p, &c1.t, c1.len)?;
+        points.extend(step_points(self.surface, self.size, &c2.p, &c2.t, c2.len)?);
+        let t = c1.t;
+        let w = Wrap {
+            in_contact: true,
+            enter: c1.p,
+            exit: q2,
+            surface_length: c1.len + (c2.p - q1).norm() + c2.len,
+            wrap_angle: e.first.geo.turning + e.second.geo.turning,
+            iterations,
+            warm: WarmStart {
+                in_contact: true,
+                enter: c1.p,
+                exit: q2,
+                params: [t.x, t.y, t.z, c1.len],
+            },
+        };
+        Ok((w, points))
     }
 }

@@ -77,12 +77,19 @@ pub struct Wrap {
     pub enter: Vec3,
     /// Where the path leaves the surface.
     pub exit: Vec3,
-    /// Length of the path on the surface, enter → exit [m].
+    /// Length of the path on the surface, enter → exit [m]. For a path
+    /// that touches the obstacle twice (tori: `enter` is the first
+    /// contact's enter point, `exit` the second's exit point) it is the
+    /// whole stretch between them, geodesic₁ + the straight part between
+    /// the contacts + geodesic₂, so that [`Wrap::length`] stays the path's
+    /// length; all of it moves with the obstacle (the moment-arm formula
+    /// treats enter → exit as one rigid stretch). Such a wrap has
+    /// `surface_length > warm.params[3]` (the first geodesic's length).
     pub surface_length: Real,
     /// How much the path turns on the obstacle [rad]: the arc angle for
     /// spheres, the angle swept about the axis for cylinders, the total
-    /// turning ∫|t′| ds of the geodesic for ellipsoids, tori and capsule
-    /// ends, the deflection angle for rings.
+    /// turning ∫|t′| ds of the geodesic (of both, for two contacts) for
+    /// ellipsoids, tori and capsule ends, the deflection angle for rings.
     pub wrap_angle: Real,
     /// Solver iterations (0 for closed forms).
     pub iterations: usize,

@@ -34,13 +34,31 @@
 //!   (`q.hint` is not used: the side is the hole's). The solution is accepted only if the path does thread the hole: it
 //!   crosses z = 0, and every crossing has ρ < R.
 //!
-//! A path that would touch the torus twice (a straight part re-entering it,
-//! or the contact reaching where the surface curves away from the path,
-//! `κ < 0`, on the inner, saddle-shaped side) is not modelled: the solver
-//! reports [`WrapError::NotConverged`].
+//! * Other side (`through = false`, no hint): if the segment passes within
+//!   r/2 of the tube's centre circle, or the first side fails, the other
+//!   way around the cross-section is solved too and the shorter kept.
+//!
+//! Two contacts: when the shortest path touches the torus twice (e.g. both
+//! points near the plane on opposite sides of the axis, the segment
+//! cutting the tube twice; or a path through the hole past the inner tube
+//! on both sides), `a → P₁ → Q₁ → P₂ → Q₂ → b` is solved by
+//! [`wrap_implicit_double`](super::geodesic::wrap_implicit_double) (Newton
+//! on both geodesics together) from the splits of [`double_guesses`]: the
+//! segment's two stretches inside the tube (both sides of the tube for
+//! each, or the hint's), a single contact whose straight part re-enters
+//! the torus (with a new contact where it does), and, through the hole
+//! when no single contact threads it, the legs a → rim point → b of the
+//! ring wrap. The shortest accepted single or double contact is returned;
+//! for a double one `enter = P₁`, `exit = Q₂` and `surface_length` spans
+//! everything between them (see [`Wrap`]). Paths touching three times, or
+//! reaching where the surface curves away from the path (`κ < 0`, on the
+//! inner, saddle-shaped side), are refused with
+//! [`WrapError::NotConverged`].
 
 use super::cylinder::wrap_cylinder;
-use super::geodesic::{min_along, step_points, wrap_implicit_checked};
+use super::geodesic::{
+    min_along, step_points, wrap_implicit_collect, wrap_implicit_double_checked,
+};
 use super::ring::wrap_ring;
 use super::{End, Wrap, WrapError, WrapQuery};
 use crate::shape::TorusSurface;
@@ -53,14 +71,16 @@ use digitus_math::{Mat3, Real, Vec3};
 ///
 /// Straight (not in contact): `enter = exit` is the point of the segment
 /// nearest the ring circle. In contact: the geodesic wrap with the size r;
-/// `wrap_angle = ∫|t'| ds` along the geodesic.
+/// `wrap_angle = ∫|t'| ds` along the geodesic (both geodesics of a double
+/// contact, whose `surface_length` is `ℓ₁ + |P₂ − Q₁| + ℓ₂`; it is longer
+/// than `warm.params[3] = ℓ₁`, which tells the two kinds apart).
 ///
 /// Errors: [`WrapError::InvalidShape`] unless `0 < r < R` (finite), or,
 /// with `through`, when a and b lie strictly on the same side of z = 0 or
 /// both in it ("a path through a torus must cross its plane");
 /// [`WrapError::NonFinite`]; [`WrapError::EndpointInside`] with the depth
 /// `r − d(x)` [m]; [`WrapError::NotConverged`] from the solver, also for
-/// paths that would touch the torus twice or that fail to thread it.
+/// paths that would touch the torus three times or that fail to thread it.
 pub fn wrap_torus(
     ring_radius: Real,
     tube_radius: Real,
@@ -106,7 +126,30 @@ pub fn wrap_torus(
         }
         let phi = closest.y.atan2(closest.x);
         let guess = local_guess(big, r, phi, q, q.hint);
-        return wrap_implicit_checked(&surface, r, q, &[guess], &|_| true);
+        let mut reentering = Vec::new();
+        let mut single =
+            wrap_implicit_collect(&surface, r, q, &[guess], &|_| true, &mut reentering);
+        if q.hint.is_none() {
+            // the other way around the tube's cross-section, if the segment
+            // passes near the tube's centre line or the first side fails
+            let centre = Vec3::new(phi.cos(), phi.sin(), 0.0) * big;
+            let centred = (closest - centre).norm() < 0.5 * r;
+            if let (true, [_, Some(other)]) = (
+                centred || single.is_err(),
+                &sides(big, r, phi, &closest, q)[..],
+            ) {
+                let guess = local_guess(big, r, phi, q, Some(*other));
+                let other =
+                    wrap_implicit_collect(&surface, r, q, &[guess], &|_| true, &mut reentering);
+                single = shorter(&a, &b, single, other);
+            }
+        }
+        let guesses = double_guesses(big, r, q, q.hint, None, &reentering);
+        if guesses.is_empty() {
+            return single;
+        }
+        let double = wrap_implicit_double_checked(&surface, r, q, &guesses, &|_, _| true);
+        return shorter(&a, &b, single, double);
     }
 
     // through the hole
@@ -117,6 +160,8 @@ pub fn wrap_torus(
     if rho0 < hole && !penetrates {
         return Ok(Wrap::straight(&a, &b, closest));
     }
+    // where the path crosses the plane: x₀, or the hole's rim point
+    let mut pivot = None;
     let phi = if rho0 < hole {
         closest.y.atan2(closest.x)
     } else {
@@ -127,7 +172,10 @@ pub fn wrap_torus(
             warm: None,
         };
         match wrap_ring(hole, &ring) {
-            Ok(w) if w.in_contact && w.enter.x.hypot(w.enter.y) > 0.0 => w.enter.y.atan2(w.enter.x),
+            Ok(w) if w.in_contact && w.enter.x.hypot(w.enter.y) > 0.0 => {
+                pivot = Some(w.enter);
+                w.enter.y.atan2(w.enter.x)
+            }
             _ => x0.y.atan2(x0.x),
         }
     };
@@ -140,7 +188,181 @@ pub fn wrap_torus(
         hint: None,
         ..q.clone()
     };
-    wrap_implicit_checked(&surface, r, &free, &[guess], &threads)
+    let mut reentering = Vec::new();
+    let single = wrap_implicit_collect(&surface, r, &free, &[guess], &threads, &mut reentering);
+    // the split at the pivot only if no single contact threads the hole
+    let pivot = pivot.filter(|_| single.is_err());
+    let guesses = double_guesses(big, r, &free, None, pivot, &reentering);
+    if guesses.is_empty() {
+        return single;
+    }
+    let threads_double = |_: &Wrap, points: &[Vec3]| {
+        let mut path = vec![a];
+        path.extend_from_slice(points);
+        path.push(b);
+        threads_polyline(big, &path)
+    };
+    let double = wrap_implicit_double_checked(&surface, r, &free, &guesses, &threads_double);
+    shorter(&a, &b, single, double)
+}
+
+/// The shorter of two answers (an error only if both are).
+fn shorter(
+    a: &Vec3,
+    b: &Vec3,
+    single: Result<Wrap, WrapError>,
+    double: Result<Wrap, WrapError>,
+) -> Result<Wrap, WrapError> {
+    match (single, double) {
+        (Ok(s), Ok(d)) => {
+            let iterations = s.iterations + d.iterations;
+            let mut w = if d.length(a, b) < s.length(a, b) {
+                d
+            } else {
+                s
+            };
+            w.iterations = iterations;
+            Ok(w)
+        }
+        (Ok(mut s), Err(WrapError::NotConverged { iterations, .. })) => {
+            s.iterations += iterations;
+            Ok(s)
+        }
+        (Ok(s), Err(_)) => Ok(s),
+        (Err(_), Ok(d)) => Ok(d),
+        (Err(e), Err(_)) => Err(e),
+    }
+}
+
+/// Starting splits `[(P₁, Q₁), (P₂, Q₂)]` for a double contact:
+/// * where the segment a–b cuts the tube twice (two separate stretches
+///   with `d < r`): a contact at the deepest point of each, guessed by
+///   [`local_guess`] on the segment's part before and after the outside
+///   stretch between them (split at its point farthest from the ring),
+///   on both sides of the tube for each contact (or the hint's side);
+/// * for every single contact `(P, Q)` whose straight part re-enters the
+///   torus (`reentering`): that contact and a new one at the deepest point
+///   of the offending straight part, on the side it passes (or the
+///   hint's).
+fn double_guesses(
+    big: Real,
+    r: Real,
+    q: &WrapQuery,
+    hint: Option<Vec3>,
+    pivot: Option<Vec3>,
+    reentering: &[(Vec3, Vec3)],
+) -> Vec<[(Vec3, Vec3); 2]> {
+    let ring_distance = |x: &Vec3| ((x.x * x.x + x.y * x.y).sqrt() - big).hypot(x.z);
+    let sub = |a: Vec3, b: Vec3| WrapQuery {
+        a,
+        b,
+        hint: None,
+        warm: None,
+    };
+    let azimuth = |x: &Vec3| x.y.atan2(x.x);
+    let mut out = Vec::new();
+    let (a, b) = (q.a, q.b);
+    // contacts [(deepest point, the part of the path it lies on)]
+    let mut splits: Vec<[(Vec3, WrapQuery); 2]> = Vec::new();
+    // the segment's stretches inside the tube
+    let d = b - a;
+    let n = ((d.norm() / (0.125 * r)).ceil() as usize).clamp(32, 8192);
+    let at = |k: usize| a + d * (k as Real / n as Real);
+    let dist: Vec<Real> = (0..=n).map(|k| ring_distance(&at(k))).collect();
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for k in 0..=n {
+        if dist[k] < r {
+            match runs.last_mut() {
+                Some(run) if run.1 + 1 == k => run.1 = k,
+                _ => runs.push((k, k)),
+            }
+        }
+    }
+    if let [first, .., last] = runs[..] {
+        let deepest = |(i, j): (usize, usize)| {
+            (i..=j)
+                .min_by(|&x, &y| dist[x].total_cmp(&dist[y]))
+                .unwrap_or(i)
+        };
+        let split = (first.1..=last.0)
+            .max_by(|&x, &y| dist[x].total_cmp(&dist[y]))
+            .unwrap_or(first.1);
+        let m = at(split);
+        splits.push([
+            (at(deepest(first)), sub(a, m)),
+            (at(deepest(last)), sub(m, b)),
+        ]);
+    }
+    // the two legs a → pivot → b, if both cut the tube
+    if let Some(m) = pivot {
+        let deepest = |from: Vec3, to: Vec3| {
+            let dd = to - from;
+            let samples = ((dd.norm() / (0.25 * r)).ceil() as usize).clamp(16, 4096);
+            let (u, d2) = min_along(&|u| ring_distance(&(from + dd * u)).powi(2), samples);
+            (d2.sqrt() < r).then_some(from + dd * u)
+        };
+        if let (Some(c1), Some(c2)) = (deepest(a, m), deepest(m, b)) {
+            splits.push([(c1, sub(a, m)), (c2, sub(m, b))]);
+        }
+    }
+    for parts in splits {
+        let options = parts.map(|(c, part)| {
+            let phi = azimuth(&c);
+            let sides = match hint {
+                Some(h) => vec![Some(h)],
+                None => sides(big, r, phi, &c, &part),
+            };
+            sides
+                .into_iter()
+                .filter_map(|h| local_guess(big, r, phi, &part, h))
+                .collect::<Vec<_>>()
+        });
+        for g1 in &options[0] {
+            for g2 in &options[1] {
+                out.push([*g1, *g2]);
+            }
+        }
+    }
+    // single contacts whose straight parts re-enter
+    for &(p, e) in reentering {
+        for (from, to, before) in [(a, p, true), (e, b, false)] {
+            let dd = to - from;
+            let samples = ((dd.norm() / (0.25 * r)).ceil() as usize).clamp(16, 4096);
+            let (u, d2) = min_along(&|u| ring_distance(&(from + dd * u)).powi(2), samples);
+            if d2.sqrt() >= r {
+                continue;
+            }
+            let c = from + dd * u;
+            if let Some(g) = local_guess(big, r, azimuth(&c), &sub(from, to), hint) {
+                out.push(if before { [g, (p, e)] } else { [(p, e), g] });
+            }
+        }
+    }
+    out
+}
+
+/// Side hints for both ways around the tube's cross-section at azimuth
+/// `phi` for the segment `part` whose deepest point is `c`: a point 2r
+/// from the tube's centre towards `c` (off the ring's tangent) and one
+/// opposite; for a segment through the centre line, both sides of its
+/// direction in the cross-section.
+fn sides(big: Real, r: Real, phi: Real, c: &Vec3, part: &WrapQuery) -> Vec<Option<Vec3>> {
+    let centre = Vec3::new(phi.cos(), phi.sin(), 0.0) * big;
+    let tangent = Vec3::new(-phi.sin(), phi.cos(), 0.0);
+    let off = |v: Vec3| v - tangent * tangent.dot(&v);
+    let o = off(c - centre);
+    let dir = if o.norm() > 1e-6 * r {
+        o.normalize()
+    } else {
+        match tangent.cross(&off(part.b - part.a)).try_normalize(0.0) {
+            Some(s) => s,
+            None => return vec![None],
+        }
+    };
+    vec![
+        Some(centre + dir * (2.0 * r)),
+        Some(centre - dir * (2.0 * r)),
+    ]
 }
 
 /// Whether the path of `w` crosses z = 0, and only at ρ < R.
@@ -155,6 +377,11 @@ fn threads_hole(surface: &TorusSurface, big: Real, a: &Vec3, b: &Vec3, w: &Wrap)
         }
     }
     path.push(*b);
+    threads_polyline(big, &path)
+}
+
+/// Whether the polyline crosses z = 0, and only at ρ < R.
+fn threads_polyline(big: Real, path: &[Vec3]) -> bool {
     let mut crossings = 0;
     for s in path.windows(2) {
         let (p, q) = (s[0], s[1]);
