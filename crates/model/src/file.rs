@@ -933,6 +933,18 @@ fn clean(x: Real) -> Real {
     if x.abs() < 1e-12 { 0.0 } else { x }
 }
 
+/// An angle in degrees with the noise of a degree → radian → degree round
+/// trip removed (14.999999999999998 → 15): snapped to 1e-9° when that moves
+/// it by less than 1e-12 relative.
+fn tidy_deg(x: Real) -> Real {
+    let r = (x * 1e9).round() / 1e9;
+    if (r - x).abs() <= 1e-12 * x.abs().max(1.0) {
+        clean(r)
+    } else {
+        clean(x)
+    }
+}
+
 fn arr(v: &Vec3) -> [Real; 3] {
     [clean(v.x), clean(v.y), clean(v.z)]
 }
@@ -1011,7 +1023,7 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
             .iter()
             .map(|c| {
                 let rot = c.motion == AxisMotion::Rotation;
-                let conv = |x: Real| if rot { clean(x.to_degrees()) } else { x };
+                let conv = |x: Real| if rot { tidy_deg(x.to_degrees()) } else { x };
                 let range = sp(c.range.map(conv));
                 let default = sp(conv(c.default));
                 FileCoordinate {
@@ -1099,7 +1111,7 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                                     coordinate: sp(s.coordinate.clone()),
                                     stiffness_nm_per_rad: s.stiffness,
                                     damping_nms_per_rad: s.damping,
-                                    rest_deg: clean(s.rest.to_degrees()),
+                                    rest_deg: tidy_deg(s.rest.to_degrees()),
                                 })
                                 .collect(),
                         )
@@ -1127,7 +1139,7 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
             .map(|m| file_muscle(m, &model.skeleton.coordinates))
             .collect(),
     };
-    let body = toml::to_string_pretty(&f).map_err(|e| ModelError::File {
+    let body = toml::to_string(&f).map_err(|e| ModelError::File {
         location: Location::default(),
         message: e.to_string(),
     })?;
@@ -1208,7 +1220,7 @@ fn file_muscle(m: &MuscleDef, coordinates: &[CoordinateSpec]) -> FileMuscle {
                             .iter()
                             .find(|c| &c.name == coordinate)
                             .is_none_or(|c| c.motion == AxisMotion::Rotation);
-                        let deg = range.map(|x| clean(x.to_degrees()));
+                        let deg = range.map(|x| tidy_deg(x.to_degrees()));
                         out.active_when = Some(FileCondition {
                             coordinate: coordinate.clone(),
                             range_deg: rotational.then_some(deg),
@@ -1405,6 +1417,44 @@ mod tests {
             .unwrap_or_default();
         assert!(
             e.starts_with("m.toml:") && e.contains("unknown obstacle 'a2'"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn spline_couplers_read_and_bad_splines_are_located() {
+        // ARMS 4.3's wrist_hand_r1_con: a SimmSpline through three points
+        let mut m = default_hand();
+        let spline = digitus_math::function::Spline::new(
+            vec![-0.174533, 0.0, 0.436332],
+            vec![-0.261799, 0.0, 0.436332],
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        m.mechanisms.push(Mechanism {
+            name: "thumb_follows_wrist".into(),
+            enabled: true,
+            kind: MechanismKind::CoordinateCoupling(vec![CouplerSpec {
+                name: "cmc1_abd_from_wrist_dev".into(),
+                dependent: "cmc1_abd".into(),
+                independent: "wrist_dev".into(),
+                function: Function::Spline(Box::new(spline)),
+            }]),
+        });
+        let text = to_string(&m).unwrap_or_else(|e| panic!("{e}"));
+        let back = from_str(&text, None).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(back.mechanisms, m.mechanisms);
+        let bad = text.replace(
+            "x = [-0.174533, 0.0, 0.436332]",
+            "x = [-0.174533, 0.5, 0.436332]",
+        );
+        assert!(text.contains("x = [-0.174533, 0.0, 0.436332]"), "{text}");
+        assert_ne!(bad, text);
+        let e = from_str(&bad, Some(Path::new("m.toml")))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.starts_with("m.toml:") && e.contains("increase strictly"),
             "{e}"
         );
     }
