@@ -364,3 +364,38 @@ fn path_probe_reports_a_straight_path_through_points() {
     std::fs::write(&f, "{\"points\": [[0,0,0],\n[1,2]]}").unwrap_or_else(|e| panic!("{e}"));
     fails_with(&["path", "probe", &f.to_string_lossy()], "line 2");
 }
+
+#[test]
+fn import_osim_reports_and_refuses_partial_imports() {
+    let d = temp_dir("osim");
+    let complete = r#"<?xml version="1.0"?>
+<OpenSimDocument Version="40000"><Model name="pin">
+<gravity>0 -9.80665 0</gravity><Ground name="ground"/>
+<BodySet><objects><Body name="b"><mass>0.1</mass><mass_center>0 -0.02 0</mass_center><inertia>1e-5 2e-6 1e-5 0 0 0</inertia></Body></objects></BodySet>
+<JointSet><objects><PinJoint name="j"><socket_parent_frame>/ground</socket_parent_frame><socket_child_frame>/bodyset/b</socket_child_frame>
+<coordinates><Coordinate name="q"><range>-1 1</range></Coordinate></coordinates></PinJoint></objects></JointSet>
+</Model></OpenSimDocument>"#;
+    let f = d.join("pin.osim");
+    std::fs::write(&f, complete).unwrap_or_else(|e| panic!("{e}"));
+    let p = f.to_string_lossy().to_string();
+    // a complete import works directly as --model
+    let v = json(&["kinematics", "--model", &p, "--set", "q=30", "--json"]);
+    assert!(v["frames"]["b"].is_array(), "{v}");
+    // with a muscle the import is partial: refused without --allow-partial
+    let partial = complete.replace(
+        "</JointSet>",
+        "</JointSet><ForceSet><objects><Millard2012EquilibriumMuscle name=\"M\"/></objects></ForceSet>",
+    );
+    let g = d.join("partial.osim");
+    std::fs::write(&g, partial).unwrap_or_else(|e| panic!("{e}"));
+    let gp = g.to_string_lossy().to_string();
+    fails_with(&["import-osim", &gp], "--allow-partial");
+    fails_with(&["kinematics", "--model", &gp], "could not be imported");
+    let out = d.join("partial.toml");
+    let o = out.to_string_lossy().to_string();
+    let r = json(&["import-osim", &gp, "--allow-partial", "--out", &o, "--json"]);
+    assert_eq!(r["partial"], true);
+    assert_eq!(r["report"][0]["name"], "M");
+    assert!(out.exists());
+    json(&["kinematics", "--model", &o, "--json"]);
+}

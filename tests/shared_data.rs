@@ -67,3 +67,50 @@ fn ansur_ii_subjects_scale_to_their_hand_length() {
         worst
     );
 }
+
+/// The public OpenSim models import with their bodies and coordinates, every
+/// body lands at a finite place, and the muscles (not imported yet) are
+/// listed in the import report as changing the mechanics.
+#[test]
+fn shared_models_import_with_their_coordinates() {
+    let dir = shared();
+    for (file, bodies, coords) in [
+        (
+            "models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim",
+            30,
+            26,
+        ),
+        ("models/mobl-arms-4.1/MOBL_ARMS_41.osim", 12, 26),
+        ("models/gonzalez-1997-wrist/wrist.osim", 28, 14),
+    ] {
+        let path = dir.join(file);
+        let imp = digitus_osim::import_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let c = imp.model.compile().unwrap_or_else(|e| panic!("{e}"));
+        let s = &c.skeleton;
+        eprintln!(
+            "{file}: {} segments, {} coordinates, {} report items",
+            s.segments().len(),
+            s.n_coordinates(),
+            imp.report.len()
+        );
+        assert_eq!(s.segments().len(), bodies + 1, "{file}: bodies + ground");
+        if coords > 0 {
+            assert_eq!(s.n_coordinates(), coords, "{file}");
+        }
+        let poses = s.poses(&s.default_q()).unwrap_or_else(|e| panic!("{e}"));
+        for i in 0..s.segments().len() {
+            let p = s
+                .segment_pose(&poses, digitus_body::SegmentIndex(i))
+                .translation
+                .vector;
+            assert!(
+                p.iter().all(|x| x.is_finite()) && p.norm() < 2.0,
+                "{file}: segment {i} at {p:?}"
+            );
+        }
+        assert!(
+            imp.is_partial(),
+            "{file}: muscles are listed as not imported"
+        );
+    }
+}

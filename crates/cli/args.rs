@@ -19,7 +19,8 @@ pub struct Cli {
 /// Options shared by commands that read a model.
 #[derive(Args, Debug, Clone)]
 pub struct ModelArg {
-    /// Model file (.toml or .urdf); the embedded default hand if omitted.
+    /// Model file (.toml, .urdf, or .osim if it imports completely); the
+    /// embedded default hand if omitted.
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
 }
@@ -105,6 +106,23 @@ pub enum Command {
         /// The path tool.
         #[command(subcommand)]
         command: PathCommand,
+    },
+    /// Import an OpenSim model (.osim, format 4): bodies, joints,
+    /// coordinates and coordinate couplers; prints the import report of
+    /// everything not imported.
+    ImportOsim {
+        /// The .osim file.
+        file: PathBuf,
+        /// Write the digitus model here (TOML).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Accept an import that leaves out elements which change the
+        /// mechanics (they are listed in the report).
+        #[arg(long)]
+        allow_partial: bool,
+        /// Print the report as JSON on stdout.
+        #[arg(long)]
+        json: bool,
     },
     /// Read a URDF skeleton and write it as a digitus model file.
     ImportUrdf {

@@ -75,6 +75,12 @@ pub fn run(command: &Command) -> Result<Report> {
         Command::Path {
             command: PathCommand::Probe { file, json: _ },
         } => probe_report(file),
+        Command::ImportOsim {
+            file,
+            out,
+            allow_partial,
+            json: _,
+        } => import_osim(file, out.as_deref(), *allow_partial),
         Command::ImportUrdf { file, out, json: _ } => {
             let m = load::from_urdf(file)?;
             let c = m.compile()?;
@@ -287,6 +293,7 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::Kinematics { json, .. }
         | Command::ExportUrdf { json, .. }
         | Command::ImportUrdf { json, .. }
+        | Command::ImportOsim { json, .. }
         | Command::MomentArms { json, .. }
         | Command::Path {
             command: PathCommand::Probe { json, .. },
@@ -492,5 +499,56 @@ fn probe_report(file: &std::path::Path) -> Result<Report> {
             "contacts": contacts.into_iter().map(|c| c.1).collect::<Vec<_>>(),
         }),
         messages: Vec::new(),
+    })
+}
+
+fn import_osim(
+    file: &std::path::Path,
+    out: Option<&std::path::Path>,
+    allow_partial: bool,
+) -> Result<Report> {
+    let imp = digitus_osim::import_file(file)?;
+    let c = imp.model.compile()?;
+    let mechanics = imp.report.iter().filter(|r| r.mechanics).count();
+    let mut text = format!(
+        "{}: {} segments, {} coordinates imported; {} elements not imported ({mechanics} change the mechanics)\n",
+        file.display(),
+        c.skeleton.segments().len(),
+        c.skeleton.n_coordinates(),
+        imp.report.len()
+    );
+    for r in &imp.report {
+        let _ = writeln!(
+            text,
+            "  line {:>6}  {:<34} {:<24} {}{}",
+            r.line,
+            r.element,
+            r.name,
+            r.note,
+            if r.mechanics {
+                ""
+            } else {
+                " (no effect on mechanics)"
+            }
+        );
+    }
+    if mechanics > 0 && !allow_partial {
+        bail!("{text}the import is partial: give --allow-partial to accept it");
+    }
+    let mut messages = Vec::new();
+    if let Some(out) = out {
+        digitus_model::file::write(&imp.model, out)?;
+        messages.push(format!("wrote {}", out.display()));
+    }
+    Ok(Report {
+        text,
+        json: json!({
+            "segments": c.skeleton.segments().len(),
+            "coordinates": c.skeleton.coordinates().iter().map(|x| x.name.clone()).collect::<Vec<_>>(),
+            "report": imp.report.iter().map(|r| json!({"element": r.element, "name": r.name, "line": r.line, "note": r.note, "mechanics": r.mechanics})).collect::<Vec<_>>(),
+            "partial": mechanics > 0,
+            "written": out,
+        }),
+        messages,
     })
 }

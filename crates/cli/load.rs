@@ -12,8 +12,20 @@ pub fn model(path: Option<&Path>) -> Result<Model> {
     match path.extension().and_then(|e| e.to_str()) {
         Some("toml") => Ok(digitus_model::file::read(path)?),
         Some("urdf") => from_urdf(path),
+        Some("osim") => {
+            let imp = digitus_osim::import_file(path)?;
+            if imp.is_partial() {
+                let n = imp.report.iter().filter(|r| r.mechanics).count();
+                bail!(
+                    "{}: {n} elements that change the mechanics could not be imported (see `digitus import-osim {} --allow-partial --out model.toml`)",
+                    path.display(),
+                    path.display()
+                );
+            }
+            Ok(imp.model)
+        }
         _ => bail!(
-            "{}: unknown model file type (expected .toml or .urdf)",
+            "{}: unknown model file type (expected .toml, .urdf or .osim)",
             path.display()
         ),
     }

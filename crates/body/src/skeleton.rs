@@ -158,7 +158,8 @@ pub struct AxisSpec {
     pub motion: AxisMotion,
     /// Direction in the frame reached by the previous axes (need not be unit).
     pub direction: Vec3,
-    /// The coordinate that drives it.
+    /// The coordinate that drives it; empty for a constant axis, whose
+    /// value is `function(0)` (OpenSim's TransformAxis without coordinate).
     pub coordinate: String,
     /// Axis value as a function of the coordinate (identity for plain joints).
     pub function: Function,
@@ -325,6 +326,17 @@ fn name_map<'a>(
         }
     }
     Ok(map)
+}
+
+/// The fixed transform of an axis held at value `a` (rad or m).
+fn constant_axis(motion: AxisMotion, u: &Vec3, a: Real) -> Iso3 {
+    match motion {
+        AxisMotion::Rotation => Iso3::from_parts(
+            nalgebra::Translation3::identity(),
+            nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_unchecked(*u), a),
+        ),
+        AxisMotion::Translation => Iso3::translation(u.x * a, u.y * a, u.z * a),
+    }
 }
 
 fn finite3(v: &Vec3) -> bool {
@@ -501,6 +513,22 @@ impl Skeleton {
                 let mut offset = joint.frame_in_parent;
                 for ax in &joint.axes {
                     let n = ax.direction.norm();
+                    if ax.coordinate.is_empty() {
+                        // a constant axis (OpenSim's TransformAxis with no
+                        // coordinate): fold its fixed motion into the offset
+                        if !(n.is_finite() && n > 1e-12 && ax.function.is_finite()) {
+                            return Err(invalid(
+                                K::Joint,
+                                j,
+                                &joint.name,
+                                "axes",
+                                "constant axis needs a finite non-zero direction".into(),
+                            ));
+                        }
+                        offset *=
+                            constant_axis(ax.motion, &(ax.direction / n), ax.function.value(0.0));
+                        continue;
+                    }
                     if !(n.is_finite() && n > 1e-12) {
                         return Err(invalid(
                             K::Joint,

@@ -1,0 +1,607 @@
+//! OpenSim model (.osim, format 4.0) import: bodies, frames, joints,
+//! coordinates and coordinate couplers become a digitus [`Model`].
+//!
+//! ```text
+//! .osim text --roxmltree--> DOM --import--> Import { model, report }
+//! ```
+//! * Bodies: mass, mass centre, inertia (about the mass centre, body axes).
+//! * Joints: `CustomJoint` (SpatialTransform: translations in the parent
+//!   frame, then rotation1·rotation2·rotation3 about axes in successively
+//!   rotated frames, as Simbody's function-based mobiliser composes them),
+//!   `WeldJoint`, `PinJoint` (about the joint frame's Z), `UniversalJoint`
+//!   (X then Y); joint frames through `PhysicalOffsetFrame`s.
+//! * Functions: `LinearFunction`, `Constant`, `SimmSpline`,
+//!   `PolynomialFunction`, `MultiplierFunction` of those.
+//! * `CoordinateCouplerConstraint` (enforced ones) become a
+//!   `coordinate_coupling` mechanism named `osim_couplers`; the model's
+//!   gravity becomes a gravity mechanism.
+//!
+//! Everything else (muscles, other forces, wrap objects, markers, contact
+//! geometry, controllers) is listed in the [`Import::report`] with element,
+//! name and line, marked when it changes the mechanics. Nothing is dropped
+//! silently.
+#![warn(missing_docs)]
+
+use digitus_body::{
+    AxisMotion, AxisSpec, CoordinateSpec, CouplerSpec, JointSpec, MassProperties, MassSpec,
+    SegmentSpec, SkeletonSpec,
+};
+use digitus_math::function::{Function, Spline};
+use digitus_math::{Iso3, Mat3, Real, Vec3, pose, rotation_xyz};
+use digitus_model::{Gravity, Mechanism, MechanismKind, Model};
+use roxmltree::{Document, Node};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Something of the .osim file that the import did not turn into the model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReportItem {
+    /// The XML element (OpenSim class), e.g. `Millard2012EquilibriumMuscle`.
+    pub element: String,
+    /// Its name attribute.
+    pub name: String,
+    /// 1-based line in the file.
+    pub line: u32,
+    /// What happened to it.
+    pub note: String,
+    /// True if leaving it out changes the model's mechanics.
+    pub mechanics: bool,
+}
+
+/// The result of an import.
+#[derive(Clone, Debug)]
+pub struct Import {
+    /// The digitus model.
+    pub model: Model,
+    /// Elements not imported.
+    pub report: Vec<ReportItem>,
+}
+
+impl Import {
+    /// True if anything left out changes the mechanics.
+    pub fn is_partial(&self) -> bool {
+        self.report.iter().any(|r| r.mechanics)
+    }
+}
+
+/// Errors of the import.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OsimError {
+    /// The file is not well-formed XML.
+    #[error("{file}line {line}, column {column}: malformed XML: {message}")]
+    Xml {
+        /// "path: " or empty.
+        file: String,
+        /// 1-based line.
+        line: u32,
+        /// 1-based column.
+        column: u32,
+        /// The parser's message.
+        message: String,
+    },
+    /// An element that is required is missing or has a bad value.
+    #[error("{file}line {line}: {element} '{name}': {message}")]
+    Element {
+        /// "path: " or empty.
+        file: String,
+        /// 1-based line.
+        line: u32,
+        /// Element type.
+        element: String,
+        /// Its name.
+        name: String,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// The imported skeleton is invalid.
+    #[error("{file}{error}")]
+    Model {
+        /// "path: " or empty.
+        file: String,
+        /// The model error.
+        error: Box<digitus_model::ModelError>,
+    },
+    /// The file cannot be read.
+    #[error("{path}: {error}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        error: std::io::Error,
+    },
+}
+
+struct Ctx<'a> {
+    doc: &'a Document<'a>,
+    file: String,
+}
+
+impl Ctx<'_> {
+    fn line(&self, n: Node) -> u32 {
+        self.doc.text_pos_at(n.range().start).row
+    }
+    fn fail(&self, n: Node, message: impl Into<String>) -> OsimError {
+        OsimError::Element {
+            file: self.file.clone(),
+            line: self.line(n),
+            element: n.tag_name().name().to_string(),
+            name: n.attribute("name").unwrap_or("").to_string(),
+            message: message.into(),
+        }
+    }
+}
+
+fn child<'a, 'i>(n: Node<'a, 'i>, tag: &str) -> Option<Node<'a, 'i>> {
+    n.children()
+        .find(|c| c.is_element() && c.tag_name().name() == tag)
+}
+
+fn elements<'a, 'i>(n: Node<'a, 'i>) -> impl Iterator<Item = Node<'a, 'i>> {
+    n.children().filter(|c| c.is_element())
+}
+
+fn text<'a>(n: Node<'a, '_>, tag: &str) -> Option<&'a str> {
+    child(n, tag).and_then(|c| c.text()).map(str::trim)
+}
+
+fn numbers(ctx: &Ctx, n: Node, tag: &str) -> Result<Vec<Real>, OsimError> {
+    let t = text(n, tag).unwrap_or("");
+    t.split_whitespace()
+        .map(|w| {
+            w.parse::<Real>()
+                .map_err(|_| ctx.fail(n, format!("<{tag}>: '{w}' is not a number")))
+        })
+        .collect()
+}
+
+fn vec3(ctx: &Ctx, n: Node, tag: &str) -> Result<Vec3, OsimError> {
+    let v = numbers(ctx, n, tag)?;
+    match v.as_slice() {
+        [x, y, z] => Ok(Vec3::new(*x, *y, *z)),
+        [] => Ok(Vec3::zeros()),
+        _ => Err(ctx.fail(n, format!("<{tag}> needs 3 numbers, has {}", v.len()))),
+    }
+}
+
+fn number(ctx: &Ctx, n: Node, tag: &str, default: Real) -> Result<Real, OsimError> {
+    match text(n, tag) {
+        None | Some("") => Ok(default),
+        Some(t) => t
+            .parse()
+            .map_err(|_| ctx.fail(n, format!("<{tag}>: '{t}' is not a number"))),
+    }
+}
+
+fn flag(n: Node, tag: &str, default: bool) -> bool {
+    match text(n, tag) {
+        Some("true") => true,
+        Some("false") => false,
+        _ => default,
+    }
+}
+
+/// An OpenSim function element (the child of a `<function>`-like node).
+fn function(ctx: &Ctx, f: Node) -> Result<Function, OsimError> {
+    match f.tag_name().name() {
+        "Constant" => Ok(Function::Constant { value: number(ctx, f, "value", 0.0)? }),
+        "LinearFunction" => match numbers(ctx, f, "coefficients")?.as_slice() {
+            [slope, intercept] => Ok(Function::Linear { slope: *slope, intercept: *intercept }),
+            v => Err(ctx.fail(f, format!("<coefficients> needs slope and intercept, has {} numbers", v.len()))),
+        },
+        "SimmSpline" => {
+            let (x, y) = (numbers(ctx, f, "x")?, numbers(ctx, f, "y")?);
+            Spline::new(x, y).map(|s| Function::Spline(Box::new(s))).map_err(|m| ctx.fail(f, m))
+        }
+        "PolynomialFunction" => {
+            // OpenSim (SimTK::Function::Polynomial) lists the highest power first
+            let mut c = numbers(ctx, f, "coefficients")?;
+            c.reverse();
+            Ok(Function::Polynomial { coefficients: c })
+        }
+        "MultiplierFunction" => {
+            let scale = number(ctx, f, "scale", 1.0)?;
+            let inner = child(f, "function").and_then(|g| elements(g).next()).ok_or_else(|| ctx.fail(f, "needs an inner <function>"))?;
+            Ok(function(ctx, inner)?.scaled(scale))
+        }
+        other => Err(ctx.fail(f, format!("function type {other} is not supported (Constant, LinearFunction, SimmSpline, PolynomialFunction, MultiplierFunction)"))),
+    }
+}
+
+/// The function element inside `n` (any child element that is a function).
+fn function_in(ctx: &Ctx, n: Node) -> Result<Function, OsimError> {
+    let f = elements(n)
+        .find(|c| {
+            matches!(
+                c.tag_name().name(),
+                "Constant"
+                    | "LinearFunction"
+                    | "SimmSpline"
+                    | "PolynomialFunction"
+                    | "MultiplierFunction"
+                    | "PiecewiseLinearFunction"
+                    | "NaturalCubicSpline"
+                    | "GCVSpline"
+                    | "PiecewiseConstantFunction"
+            )
+        })
+        .or_else(|| child(n, "function").and_then(|g| elements(g).next()))
+        .or_else(|| child(n, "coupled_coordinates_function").and_then(|g| elements(g).next()))
+        .ok_or_else(|| ctx.fail(n, "needs a function"))?;
+    function(ctx, f)
+}
+
+/// An inertia tensor whose principal moments obey the triangle inequality
+/// (I₁ + I₂ ≥ I₃, which every physical body satisfies): if the file's does
+/// not, the largest moment is lowered to the sum of the other two, keeping
+/// the principal axes. Returns the old and new largest moment when changed.
+fn triangle_inequality(i: &Mat3) -> (Mat3, Option<(Real, Real)>) {
+    let eig = i.symmetric_eigen();
+    let mut m = eig.eigenvalues;
+    let (mut k, mut a, mut b) = (0, 1, 2);
+    if m[1] > m[k] {
+        k = 1;
+        a = 0;
+        b = 2;
+    }
+    if m[2] > m[k] {
+        k = 2;
+        a = 0;
+        b = 1;
+    }
+    if m[a] + m[b] >= m[k] {
+        return (*i, None);
+    }
+    let old = m[k];
+    m[k] = m[a] + m[b];
+    let v = eig.eigenvectors;
+    (
+        v * Mat3::from_diagonal(&m) * v.transpose(),
+        Some((old, m[k])),
+    )
+}
+
+fn body_name(path: &str) -> &str {
+    path.trim_start_matches('/')
+        .rsplit('/')
+        .next()
+        .unwrap_or(path)
+}
+
+/// Read an .osim file.
+pub fn import_file(path: &Path) -> Result<Import, OsimError> {
+    let source = std::fs::read_to_string(path).map_err(|error| OsimError::Io {
+        path: path.to_path_buf(),
+        error,
+    })?;
+    import(&source, Some(path))
+}
+
+/// Import .osim text; `file` names the source in errors.
+pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
+    let file_prefix = file
+        .map(|p| format!("{}: ", p.display()))
+        .unwrap_or_default();
+    let doc = Document::parse(source).map_err(|e| {
+        let pos = e.pos();
+        OsimError::Xml {
+            file: file_prefix.clone(),
+            line: pos.row,
+            column: pos.col,
+            message: e.to_string(),
+        }
+    })?;
+    let ctx = Ctx {
+        doc: &doc,
+        file: file_prefix.clone(),
+    };
+    let root = doc.root_element();
+    let model_node = if root.tag_name().name() == "Model" {
+        Some(root)
+    } else {
+        child(root, "Model")
+    };
+    let model_node = model_node
+        .ok_or_else(|| ctx.fail(root, "no <Model> element: not an OpenSim model file"))?;
+    let name = model_node
+        .attribute("name")
+        .unwrap_or("osim model")
+        .to_string();
+    let mut report = Vec::new();
+    let mut spec = SkeletonSpec::default();
+
+    // ground and bodies
+    let ground = child(model_node, "Ground")
+        .and_then(|g| g.attribute("name"))
+        .unwrap_or("ground")
+        .to_string();
+    spec.segments.push(SegmentSpec {
+        name: ground.clone(),
+        mass: MassSpec::None,
+    });
+    if let Some(set) = child(model_node, "BodySet").and_then(|s| child(s, "objects")) {
+        for b in elements(set).filter(|b| b.tag_name().name() == "Body") {
+            let bname = b
+                .attribute("name")
+                .ok_or_else(|| ctx.fail(b, "a Body needs a name"))?;
+            let mass = number(&ctx, b, "mass", 0.0)?;
+            let com = vec3(&ctx, b, "mass_center")?;
+            let i = numbers(&ctx, b, "inertia")?;
+            let inertia = match i.as_slice() {
+                [xx, yy, zz, xy, xz, yz] => Mat3::new(*xx, *xy, *xz, *xy, *yy, *yz, *xz, *yz, *zz),
+                [] => Mat3::zeros(),
+                _ => {
+                    return Err(ctx.fail(
+                        b,
+                        format!(
+                            "<inertia> needs 6 numbers (Ixx Iyy Izz Ixy Ixz Iyz), has {}",
+                            i.len()
+                        ),
+                    ));
+                }
+            };
+            let (inertia, fixed) = triangle_inequality(&inertia);
+            if let Some((from, to)) = fixed {
+                report.push(ReportItem {
+                    element: "Body".into(),
+                    name: bname.into(),
+                    line: ctx.line(b),
+                    note: format!(
+                        "inertia violates the triangle inequality of principal moments; largest moment lowered from {from:.6e} to {to:.6e} kg·m²"
+                    ),
+                    mechanics: false,
+                });
+            }
+            let m = if mass > 0.0 {
+                MassSpec::Explicit(MassProperties { mass, com, inertia })
+            } else {
+                MassSpec::None
+            };
+            spec.segments.push(SegmentSpec {
+                name: bname.to_string(),
+                mass: m,
+            });
+            if let Some(w) = child(b, "WrapObjectSet").and_then(|s| child(s, "objects")) {
+                for o in elements(w) {
+                    report.push(ReportItem {
+                        element: o.tag_name().name().into(),
+                        name: o.attribute("name").unwrap_or("").into(),
+                        line: ctx.line(o),
+                        note: format!("wrap object on body '{bname}' not imported (muscle paths are not imported yet)"),
+                        mechanics: true,
+                    });
+                }
+            }
+        }
+    }
+
+    // joints
+    if let Some(set) = child(model_node, "JointSet").and_then(|s| child(s, "objects")) {
+        for j in elements(set) {
+            import_joint(&ctx, j, &ground, &mut spec)?;
+        }
+    }
+
+    // couplers
+    let mut couplers = Vec::new();
+    if let Some(set) = child(model_node, "ConstraintSet").and_then(|s| child(s, "objects")) {
+        for c in elements(set) {
+            let cname = c.attribute("name").unwrap_or("").to_string();
+            if c.tag_name().name() != "CoordinateCouplerConstraint" {
+                report.push(ReportItem {
+                    element: c.tag_name().name().into(),
+                    name: cname,
+                    line: ctx.line(c),
+                    note: "constraint type not supported".into(),
+                    mechanics: true,
+                });
+                continue;
+            }
+            if !flag(c, "isEnforced", true) {
+                report.push(ReportItem {
+                    element: "CoordinateCouplerConstraint".into(),
+                    name: cname,
+                    line: ctx.line(c),
+                    note: "not enforced in the file: left out".into(),
+                    mechanics: false,
+                });
+                continue;
+            }
+            let independent = text(c, "independent_coordinate_names").unwrap_or("");
+            if independent.split_whitespace().count() != 1 {
+                return Err(ctx.fail(
+                    c,
+                    format!("needs exactly one independent coordinate, has '{independent}'"),
+                ));
+            }
+            let dependent = text(c, "dependent_coordinate_name")
+                .ok_or_else(|| ctx.fail(c, "needs <dependent_coordinate_name>"))?;
+            let f = function_in(
+                &ctx,
+                child(c, "coupled_coordinates_function")
+                    .ok_or_else(|| ctx.fail(c, "needs <coupled_coordinates_function>"))?,
+            )?;
+            let scale = number(&ctx, c, "scale_factor", 1.0)?;
+            couplers.push(CouplerSpec {
+                name: cname,
+                dependent: dependent.to_string(),
+                independent: independent.trim().to_string(),
+                function: f.scaled(scale),
+            });
+        }
+    }
+
+    // what else the model holds: report it
+    for set_name in [
+        "ForceSet",
+        "MarkerSet",
+        "ContactGeometrySet",
+        "ControllerSet",
+        "ComponentSet",
+        "ProbeSet",
+    ] {
+        if let Some(set) = child(model_node, set_name).and_then(|s| child(s, "objects")) {
+            for o in elements(set) {
+                let mechanics = !matches!(set_name, "MarkerSet" | "ProbeSet");
+                report.push(ReportItem {
+                    element: o.tag_name().name().into(),
+                    name: o.attribute("name").unwrap_or("").into(),
+                    line: ctx.line(o),
+                    note: format!("{set_name} element not imported"),
+                    mechanics,
+                });
+            }
+        }
+    }
+
+    let mut mechanisms = Vec::new();
+    let g = vec3(&ctx, model_node, "gravity")?;
+    mechanisms.push(Mechanism {
+        name: "gravity".into(),
+        enabled: g.norm() > 0.0,
+        kind: MechanismKind::Gravity(Gravity::Vector(g)),
+    });
+    if !couplers.is_empty() {
+        mechanisms.push(Mechanism {
+            name: "osim_couplers".into(),
+            enabled: true,
+            kind: MechanismKind::CoordinateCoupling(couplers),
+        });
+    }
+    let model = Model {
+        name,
+        subject: None,
+        skeleton: spec,
+        mechanisms,
+        obstacles: Vec::new(),
+        muscles: Vec::new(),
+    };
+    model.compile().map_err(|e| OsimError::Model {
+        file: file_prefix,
+        error: Box::new(e),
+    })?;
+    Ok(Import { model, report })
+}
+
+/// The frame a joint socket names: (segment, pose in the segment).
+fn socket_frame(
+    ctx: &Ctx,
+    j: Node,
+    socket: &str,
+    ground: &str,
+) -> Result<(String, Iso3), OsimError> {
+    let target = text(j, socket).ok_or_else(|| ctx.fail(j, format!("needs <{socket}>")))?;
+    let frames: HashMap<&str, Node> = child(j, "frames")
+        .map(|f| {
+            elements(f)
+                .filter_map(|o| o.attribute("name").map(|n| (n, o)))
+                .collect()
+        })
+        .unwrap_or_default();
+    let local = target
+        .trim_start_matches("./")
+        .trim_start_matches("frames/");
+    if let Some(f) = frames.get(local) {
+        let parent =
+            text(*f, "socket_parent").ok_or_else(|| ctx.fail(*f, "needs <socket_parent>"))?;
+        let seg = body_name(parent);
+        let seg = if seg == "ground" { ground } else { seg };
+        let t = vec3(ctx, *f, "translation")?;
+        let o = vec3(ctx, *f, "orientation")?;
+        return Ok((seg.to_string(), pose(t, rotation_xyz([o.x, o.y, o.z]))));
+    }
+    let seg = body_name(target);
+    let seg = if seg == "ground" { ground } else { seg };
+    Ok((seg.to_string(), Iso3::identity()))
+}
+
+fn import_joint(
+    ctx: &Ctx,
+    j: Node,
+    ground: &str,
+    spec: &mut SkeletonSpec,
+) -> Result<(), OsimError> {
+    let kind = j.tag_name().name();
+    let jname = j.attribute("name").unwrap_or("").to_string();
+    let (parent, frame_in_parent) = socket_frame(ctx, j, "socket_parent_frame", ground)?;
+    let (child_seg, frame_in_child) = socket_frame(ctx, j, "socket_child_frame", ground)?;
+    // coordinates of this joint
+    let mut names = Vec::new();
+    if let Some(cs) = child(j, "coordinates") {
+        for c in elements(cs).filter(|c| c.tag_name().name() == "Coordinate") {
+            let cname = c
+                .attribute("name")
+                .ok_or_else(|| ctx.fail(c, "a Coordinate needs a name"))?;
+            let r = numbers(ctx, c, "range")?;
+            let range = match r.as_slice() {
+                [a, b] => [*a, *b],
+                _ => return Err(ctx.fail(c, "<range> needs two numbers")),
+            };
+            let default = number(ctx, c, "default_value", 0.0)?
+                .clamp(range[0].min(range[1]), range[1].max(range[0]));
+            names.push(cname.to_string());
+            spec.coordinates.push(CoordinateSpec {
+                name: cname.into(),
+                motion: AxisMotion::Rotation, // set from the axes below
+                range,
+                default,
+                clamped: flag(c, "clamped", true),
+                locked: flag(c, "locked", false),
+            });
+        }
+    }
+    let rot = |d: Vec3, c: &str| AxisSpec {
+        motion: AxisMotion::Rotation,
+        direction: d,
+        coordinate: c.into(),
+        function: Function::identity(),
+    };
+    let axes = match kind {
+        "WeldJoint" => Vec::new(),
+        "PinJoint" => vec![rot(Vec3::z(), names.first().map_or("", |s| s))],
+        "UniversalJoint" => vec![rot(Vec3::x(), names.first().map_or("", |s| s)), rot(Vec3::y(), names.get(1).map_or("", |s| s))],
+        "CustomJoint" => {
+            let st = child(j, "SpatialTransform").ok_or_else(|| ctx.fail(j, "needs <SpatialTransform>"))?;
+            let axis = |tag: &str| elements(st).find(|t| t.attribute("name") == Some(tag));
+            let mut out = Vec::new();
+            // translations first (in the parent frame), then the rotations
+            for (tag, motion) in [
+                ("translation1", AxisMotion::Translation),
+                ("translation2", AxisMotion::Translation),
+                ("translation3", AxisMotion::Translation),
+                ("rotation1", AxisMotion::Rotation),
+                ("rotation2", AxisMotion::Rotation),
+                ("rotation3", AxisMotion::Rotation),
+            ] {
+                let Some(t) = axis(tag) else { continue };
+                let coords: Vec<&str> = text(t, "coordinates").unwrap_or("").split_whitespace().collect();
+                if coords.len() > 1 {
+                    return Err(ctx.fail(t, "a transform axis driven by several coordinates is not supported"));
+                }
+                let f = function_in(ctx, t)?;
+                let coordinate = coords.first().map_or(String::new(), |c| c.to_string());
+                if coordinate.is_empty() && f == (Function::Constant { value: 0.0 }) {
+                    continue; // a zero constant does nothing
+                }
+                out.push(AxisSpec { motion, direction: vec3(ctx, t, "axis")?, coordinate, function: f });
+            }
+            out
+        }
+        other => return Err(ctx.fail(j, format!("joint type {other} is not supported (CustomJoint, WeldJoint, PinJoint, UniversalJoint)"))),
+    };
+    // a coordinate's motion type follows the axes it drives
+    for a in &axes {
+        if let Some(c) = spec.coordinates.iter_mut().find(|c| c.name == a.coordinate) {
+            c.motion = a.motion;
+        }
+    }
+    spec.joints.push(JointSpec {
+        name: jname,
+        parent,
+        child: child_seg,
+        frame_in_parent,
+        frame_in_child,
+        axes,
+    });
+    Ok(())
+}
