@@ -294,36 +294,12 @@ pub(crate) fn wrap_implicit_collect<S: ImplicitSurface>(
     check: &dyn Fn(&Wrap) -> bool,
     reentering: &mut Vec<(Vec3, Vec3)>,
 ) -> Result<Wrap, WrapError> {
-    if !(size.is_finite() && size > 0.0) {
-        return Err(WrapError::InvalidShape(format!(
-            "size must be positive, got {size} m"
-        )));
-    }
-    let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
-    if !(finite(&q.a) && finite(&q.b))
-        || guesses
-            .iter()
-            .flatten()
-            .any(|(p, r)| !(finite(p) && finite(r)))
-    {
-        return Err(WrapError::NonFinite);
-    }
-    for (end, x) in [(End::A, &q.a), (End::B, &q.b)] {
-        let d = signed_distance(surface, x);
-        if d.is_nan() || d <= ON_SURFACE * size {
-            return Err(WrapError::EndpointInside {
-                end,
-                depth: (-d).max(0.0),
-            });
-        }
-    }
-    let problem = Problem {
-        surface,
-        size,
-        a: q.a,
-        b: q.b,
-        free: q.hint.is_none(),
-    };
+    let guess_points: Vec<Vec3> = guesses
+        .iter()
+        .flatten()
+        .flat_map(|(p, r)| [*p, *r])
+        .collect();
+    let problem = Problem::checked(surface, size, q, &guess_points)?;
     let mut iterations = 0;
     let starts: Vec<Option<Config>> = guesses
         .iter()
@@ -784,6 +760,43 @@ struct Problem<'s, S> {
     free: bool,
 }
 
+impl<'s, S: ImplicitSurface> Problem<'s, S> {
+    /// A problem after checking its inputs: a positive size, finite end
+    /// points and guesses, and both end points outside the surface.
+    fn checked(
+        surface: &'s S,
+        size: Real,
+        q: &WrapQuery,
+        guesses: &[Vec3],
+    ) -> Result<Self, WrapError> {
+        if !(size.is_finite() && size > 0.0) {
+            return Err(WrapError::InvalidShape(format!(
+                "size must be positive, got {size} m"
+            )));
+        }
+        let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+        if !(finite(&q.a) && finite(&q.b) && guesses.iter().all(finite)) {
+            return Err(WrapError::NonFinite);
+        }
+        for (end, x) in [(End::A, &q.a), (End::B, &q.b)] {
+            let d = signed_distance(surface, x);
+            if d.is_nan() || d <= ON_SURFACE * size {
+                return Err(WrapError::EndpointInside {
+                    end,
+                    depth: (-d).max(0.0),
+                });
+            }
+        }
+        Ok(Problem {
+            surface,
+            size,
+            a: q.a,
+            b: q.b,
+            free: q.hint.is_none(),
+        })
+    }
+}
+
 /// Surface frame data at a point: normal, `|∇F|` and the Hessian.
 struct Frame {
     n: Vec3,
@@ -1133,36 +1146,12 @@ pub(crate) fn wrap_implicit_double_checked<S: ImplicitSurface>(
     guesses: &[[(Vec3, Vec3); 2]],
     check: &dyn Fn(&Wrap, &[Vec3]) -> bool,
 ) -> Result<Wrap, WrapError> {
-    if !(size.is_finite() && size > 0.0) {
-        return Err(WrapError::InvalidShape(format!(
-            "size must be positive, got {size} m"
-        )));
-    }
-    let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
-    if !(finite(&q.a) && finite(&q.b))
-        || guesses
-            .iter()
-            .flatten()
-            .any(|(p, r)| !(finite(p) && finite(r)))
-    {
-        return Err(WrapError::NonFinite);
-    }
-    for (end, x) in [(End::A, &q.a), (End::B, &q.b)] {
-        let d = signed_distance(surface, x);
-        if d.is_nan() || d <= ON_SURFACE * size {
-            return Err(WrapError::EndpointInside {
-                end,
-                depth: (-d).max(0.0),
-            });
-        }
-    }
-    let problem = Problem {
-        surface,
-        size,
-        a: q.a,
-        b: q.b,
-        free: q.hint.is_none(),
-    };
+    let guess_points: Vec<Vec3> = guesses
+        .iter()
+        .flatten()
+        .flat_map(|(p, r)| [*p, *r])
+        .collect();
+    let problem = Problem::checked(surface, size, q, &guess_points)?;
     let mut iterations = 0;
     let mut best: Option<Wrap> = None;
     let mut error = not_converged(0, Real::INFINITY);
