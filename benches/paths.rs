@@ -26,6 +26,7 @@ fn bench(c: &mut Criterion) {
         frame,
         shape,
         hint: Some(Vec3::new(-0.02, 0.0, 0.0)),
+        skip_when_end_inside: false,
     };
     // an extensor over the dorsal side: metacarpal via points, a cylinder
     // on the MCP axis, a via point on the proximal phalanx, a second

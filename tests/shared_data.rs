@@ -114,3 +114,41 @@ fn shared_models_import_with_their_coordinates() {
         );
     }
 }
+
+/// ARMS 4.3 muscle paths: every one of the 43 muscles is imported with its
+/// path, and at the default posture evaluates to a finite length in the
+/// range of forearm-hand muscle-tendon units (2-50 cm); the ones whose
+/// wraps cannot be evaluated are named.
+#[test]
+fn arms_muscle_paths_evaluate_at_the_default_posture() {
+    let path = shared().join("models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim");
+    let imp = digitus_osim::import_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let c = imp.model.compile().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(c.muscles.len(), 43);
+    let poses = c
+        .skeleton
+        .poses(&c.skeleton.default_q())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut failed = Vec::new();
+    for (i, m) in c.muscles.iter().enumerate() {
+        match c.muscle_geometry(&poses, i) {
+            Ok(g) => {
+                eprintln!(
+                    "{:>8}: {:.1} mm, {} contacts",
+                    m.name,
+                    g.length * 1e3,
+                    g.state.contacts.iter().filter(|c| c.in_contact).count()
+                );
+                assert!(
+                    g.length.is_finite() && (0.02..0.5).contains(&g.length),
+                    "{}: {} m",
+                    m.name,
+                    g.length
+                );
+            }
+            Err(e) => failed.push(format!("{}: {e}", m.name)),
+        }
+    }
+    eprintln!("failed: {failed:#?}");
+    assert!(failed.is_empty(), "{failed:#?}");
+}

@@ -181,6 +181,7 @@ pub fn run(file: &FsPath) -> Result<Probe> {
                 frame,
                 shape,
                 hint,
+                skip_when_end_inside: false,
             },
             after,
         });

@@ -33,6 +33,14 @@ pub enum Function {
     /// A cubic spline through points (OpenSim's SimmSpline), linear beyond
     /// the end points.
     Spline(Box<Spline>),
+    /// Straight lines between points, continued with the end slopes beyond
+    /// them (OpenSim's PiecewiseLinearFunction); x strictly increasing.
+    PiecewiseLinear {
+        /// Abscissae.
+        x: Vec<Real>,
+        /// Ordinates.
+        y: Vec<Real>,
+    },
 }
 
 impl Function {
@@ -65,6 +73,19 @@ impl Function {
                 (y, d1, d2)
             }
             Function::Spline(s) => s.eval(x),
+            Function::PiecewiseLinear { x: xs, y: ys } => {
+                let n = xs.len().min(ys.len());
+                if n < 2 {
+                    return (ys.first().copied().unwrap_or(0.0), 0.0, 0.0);
+                }
+                // segment k with xs[k] <= x < xs[k+1], the end segments beyond
+                let k = xs[..n - 1]
+                    .partition_point(|&xi| xi <= x)
+                    .saturating_sub(1)
+                    .min(n - 2);
+                let slope = (ys[k + 1] - ys[k]) / (xs[k + 1] - xs[k]);
+                (ys[k] + slope * (x - xs[k]), slope, 0.0)
+            }
         }
     }
 
@@ -80,6 +101,12 @@ impl Function {
             Function::Constant { value } => value.is_finite(),
             Function::Polynomial { coefficients } => coefficients.iter().all(|c| c.is_finite()),
             Function::Spline(s) => s.x.iter().chain(&s.y).all(|v| v.is_finite()),
+            Function::PiecewiseLinear { x, y } => {
+                x.len() >= 2
+                    && x.len() == y.len()
+                    && x.iter().chain(y).all(|v| v.is_finite())
+                    && x.windows(2).all(|w| w[1] > w[0])
+            }
         }
     }
 
@@ -96,6 +123,10 @@ impl Function {
                 coefficients: coefficients.iter().map(|c| c * k).collect(),
             },
             Function::Spline(s) => Function::Spline(Box::new(s.scaled(k))),
+            Function::PiecewiseLinear { x, y } => Function::PiecewiseLinear {
+                x: x.clone(),
+                y: y.iter().map(|v| v * k).collect(),
+            },
         }
     }
 }
@@ -279,6 +310,27 @@ mod tests {
             -1.2 + 1.4 * x + 6.3 * x * x,
             1.4 + 12.6 * x,
         )
+    }
+
+    #[test]
+    fn piecewise_linear_interpolates_and_extrapolates_with_end_slopes() {
+        let f = Function::PiecewiseLinear {
+            x: vec![0.0, 1.0, 3.0],
+            y: vec![1.0, 3.0, 2.0],
+        };
+        assert_eq!(f.eval(0.5), (2.0, 2.0, 0.0));
+        assert_eq!(f.eval(2.0), (2.5, -0.5, 0.0));
+        assert_eq!(f.eval(-1.0), (-1.0, 2.0, 0.0));
+        assert_eq!(f.eval(5.0), (1.0, -0.5, 0.0));
+        assert!(f.is_finite());
+        assert!(
+            !Function::PiecewiseLinear {
+                x: vec![0.0, 0.0],
+                y: vec![1.0, 2.0]
+            }
+            .is_finite(),
+            "x must increase"
+        );
     }
 
     #[test]

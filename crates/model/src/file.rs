@@ -78,6 +78,8 @@ struct FileObstacle {
     through: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     hint_m: Option<[Real; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    skip_when_end_inside: Option<bool>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -785,6 +787,7 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             frame: frame(o.position_m, o.rotation_deg),
             shape,
             hint: o.hint_m.map(vec3),
+            skip_when_end_inside: o.skip_when_end_inside.unwrap_or(false),
         });
     }
     let mut muscles = Vec::new();
@@ -1162,6 +1165,7 @@ fn file_obstacle(o: &ObstacleDef) -> FileObstacle {
         tube_radius_m: None,
         through: None,
         hint_m: o.hint.as_ref().map(arr),
+        skip_when_end_inside: o.skip_when_end_inside.then_some(true),
     };
     let kind = match o.shape {
         Shape::Sphere { radius } => {
@@ -1327,6 +1331,7 @@ mod tests {
                 semi_axes: Vec3::new(0.006, 0.007, 0.008),
             },
             hint: Some(Vec3::new(0.01, 0.0, 0.0)),
+            skip_when_end_inside: false,
         });
         m.obstacles.push(ObstacleDef {
             name: "a1".into(),
@@ -1338,6 +1343,7 @@ mod tests {
                 through: true,
             },
             hint: None,
+            skip_when_end_inside: false,
         });
         let p = |seg: &str, y: Real, kind: PointDefKind| PointDef {
             segment: seg.into(),

@@ -22,6 +22,9 @@ pub struct ObstacleDef {
     pub shape: Shape,
     /// Optional side hint in the obstacle frame [m].
     pub hint: Option<Vec3>,
+    /// Skip the wrap while a neighbouring path point lies inside the
+    /// obstacle, instead of failing (OpenSim's behaviour; set on import).
+    pub skip_when_end_inside: bool,
 }
 
 /// When a point is on the path, or how it moves.
@@ -199,6 +202,7 @@ fn compile_muscle(
                     frame: o.frame,
                     shape: o.shape.clone(),
                     hint: o.hint,
+                    skip_when_end_inside: o.skip_when_end_inside,
                 },
                 after: *after,
             });

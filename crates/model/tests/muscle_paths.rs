@@ -17,6 +17,7 @@ fn extensor_model() -> Model {
             half_length: Some(0.006),
         },
         hint: Some(Vec3::new(-0.02, 0.0, 0.0)),
+        skip_when_end_inside: false,
     });
     m.obstacles.push(ObstacleDef {
         name: "pip2_ellipsoid".into(),
@@ -26,6 +27,7 @@ fn extensor_model() -> Model {
             semi_axes: Vec3::new(0.006, 0.005, 0.008),
         },
         hint: Some(Vec3::new(-0.02, 0.0, 0.0)),
+        skip_when_end_inside: false,
     });
     let p = |seg: &str, x: f64, y: f64| PointDef {
         segment: seg.into(),

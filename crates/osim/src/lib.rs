@@ -28,7 +28,9 @@ use digitus_body::{
 };
 use digitus_math::function::{Function, Spline};
 use digitus_math::{Iso3, Mat3, Real, Vec3, pose, rotation_xyz};
-use digitus_model::{Gravity, Mechanism, MechanismKind, Model};
+use digitus_model::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind};
+use digitus_model::{CompiledModel, Gravity, Mechanism, MechanismKind, Model};
+use digitus_path::{Shape, WrapError, WrapQuery, wrap};
 use roxmltree::{Document, Node};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -193,6 +195,11 @@ fn function(ctx: &Ctx, f: Node) -> Result<Function, OsimError> {
             let (x, y) = (numbers(ctx, f, "x")?, numbers(ctx, f, "y")?);
             Spline::new(x, y).map(|s| Function::Spline(Box::new(s))).map_err(|m| ctx.fail(f, m))
         }
+        "PiecewiseLinearFunction" => {
+            let (x, y) = (numbers(ctx, f, "x")?, numbers(ctx, f, "y")?);
+            let g = Function::PiecewiseLinear { x, y };
+            if g.is_finite() { Ok(g) } else { Err(ctx.fail(f, "needs at least two finite points with strictly increasing x")) }
+        }
         "PolynomialFunction" => {
             // OpenSim (SimTK::Function::Polynomial) lists the highest power first
             let mut c = numbers(ctx, f, "coefficients")?;
@@ -204,7 +211,7 @@ fn function(ctx: &Ctx, f: Node) -> Result<Function, OsimError> {
             let inner = child(f, "function").and_then(|g| elements(g).next()).ok_or_else(|| ctx.fail(f, "needs an inner <function>"))?;
             Ok(function(ctx, inner)?.scaled(scale))
         }
-        other => Err(ctx.fail(f, format!("function type {other} is not supported (Constant, LinearFunction, SimmSpline, PolynomialFunction, MultiplierFunction)"))),
+        other => Err(ctx.fail(f, format!("function type {other} is not supported (Constant, LinearFunction, SimmSpline, PiecewiseLinearFunction, PolynomialFunction, MultiplierFunction)"))),
     }
 }
 
@@ -315,6 +322,7 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         .and_then(|g| g.attribute("name"))
         .unwrap_or("ground")
         .to_string();
+    let mut obstacles: Vec<ObstacleDef> = Vec::new();
     spec.segments.push(SegmentSpec {
         name: ground.clone(),
         mass: MassSpec::None,
@@ -363,13 +371,16 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
             });
             if let Some(w) = child(b, "WrapObjectSet").and_then(|s| child(s, "objects")) {
                 for o in elements(w) {
-                    report.push(ReportItem {
-                        element: o.tag_name().name().into(),
-                        name: o.attribute("name").unwrap_or("").into(),
-                        line: ctx.line(o),
-                        note: format!("wrap object on body '{bname}' not imported (muscle paths are not imported yet)"),
-                        mechanics: true,
-                    });
+                    match wrap_object(&ctx, o, bname)? {
+                        Some(def) => obstacles.push(def),
+                        None => report.push(ReportItem {
+                            element: o.tag_name().name().into(),
+                            name: o.attribute("name").unwrap_or("").into(),
+                            line: ctx.line(o),
+                            note: format!("inactive wrap object on body '{bname}': left out"),
+                            mechanics: false,
+                        }),
+                    }
                 }
             }
         }
@@ -431,6 +442,23 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         }
     }
 
+    // muscle paths (the force models come later)
+    let mut muscles = Vec::new();
+    if let Some(set) = child(model_node, "ForceSet").and_then(|s| child(s, "objects")) {
+        for o in elements(set) {
+            if let Some(gp) = child(o, "GeometryPath") {
+                muscles.push(muscle_path(&ctx, o, gp, &ground)?);
+                report.push(ReportItem {
+                    element: o.tag_name().name().into(),
+                    name: o.attribute("name").unwrap_or("").into(),
+                    line: ctx.line(o),
+                    note: "path imported; force model and its parameters not imported yet".into(),
+                    mechanics: true,
+                });
+            }
+        }
+    }
+
     // what else the model holds: report it
     for set_name in [
         "ForceSet",
@@ -441,7 +469,7 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         "ProbeSet",
     ] {
         if let Some(set) = child(model_node, set_name).and_then(|s| child(s, "objects")) {
-            for o in elements(set) {
+            for o in elements(set).filter(|o| child(*o, "GeometryPath").is_none()) {
                 let mechanics = !matches!(set_name, "MarkerSet" | "ProbeSet");
                 report.push(ReportItem {
                     element: o.tag_name().name().into(),
@@ -468,14 +496,24 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
             kind: MechanismKind::CoordinateCoupling(couplers),
         });
     }
-    let model = Model {
+    let mut model = Model {
         name,
         subject: None,
         skeleton: spec,
         mechanisms,
-        obstacles: Vec::new(),
+        obstacles,
         muscles: Vec::new(),
     };
+    // place each wrap on the stretch of its point range that passes closest
+    // to the obstacle at the default posture
+    let skeleton_only = model.compile().map_err(|e| OsimError::Model {
+        file: file_prefix.clone(),
+        error: Box::new(e),
+    })?;
+    model.muscles = muscles
+        .into_iter()
+        .map(|m| place_wraps(m, &skeleton_only, &model.obstacles))
+        .collect();
     model.compile().map_err(|e| OsimError::Model {
         file: file_prefix,
         error: Box::new(e),
@@ -604,4 +642,215 @@ fn import_joint(
         axes,
     });
     Ok(())
+}
+
+/// A wrap object as an obstacle; None if inactive. OpenSim's quadrant
+/// (`+x`, `-y`, ...) becomes a side hint on that axis; `all` none.
+fn wrap_object(ctx: &Ctx, o: Node, body: &str) -> Result<Option<ObstacleDef>, OsimError> {
+    if !flag(o, "active", true) {
+        return Ok(None);
+    }
+    let shape = match o.tag_name().name() {
+        "WrapSphere" => Shape::Sphere {
+            radius: number(ctx, o, "radius", 0.0)?,
+        },
+        "WrapCylinder" => Shape::Cylinder {
+            radius: number(ctx, o, "radius", 0.0)?,
+            half_length: Some(0.5 * number(ctx, o, "length", 0.0)?),
+        },
+        "WrapEllipsoid" => Shape::Ellipsoid {
+            semi_axes: vec3(ctx, o, "dimensions")?,
+        },
+        // OpenSim: inner_radius = tube radius, outer_radius = ring radius;
+        // the path threads the hole
+        "WrapTorus" => Shape::Torus {
+            ring_radius: number(ctx, o, "outer_radius", 0.0)?,
+            tube_radius: number(ctx, o, "inner_radius", 0.0)?,
+            through: true,
+        },
+        other => return Err(ctx.fail(o, format!("wrap object type {other} is not supported"))),
+    };
+    shape.check().map_err(|m| ctx.fail(o, m))?;
+    let r = vec3(ctx, o, "xyz_body_rotation")?;
+    let t = vec3(ctx, o, "translation")?;
+    let quadrant = text(o, "quadrant").unwrap_or("all").to_ascii_lowercase();
+    let far = 10.0 * shape.size();
+    let hint = match quadrant.as_str() {
+        "x" | "+x" => Some(Vec3::new(far, 0.0, 0.0)),
+        "-x" => Some(Vec3::new(-far, 0.0, 0.0)),
+        "y" | "+y" => Some(Vec3::new(0.0, far, 0.0)),
+        "-y" => Some(Vec3::new(0.0, -far, 0.0)),
+        "z" | "+z" => Some(Vec3::new(0.0, 0.0, far)),
+        "-z" => Some(Vec3::new(0.0, 0.0, -far)),
+        _ => None,
+    };
+    Ok(Some(ObstacleDef {
+        name: o.attribute("name").unwrap_or(body).to_string(),
+        segment: body.to_string(),
+        frame: pose(t, rotation_xyz([r.x, r.y, r.z])),
+        shape,
+        hint,
+        // OpenSim does not wrap while a path point lies inside the object
+        skip_when_end_inside: true,
+    }))
+}
+
+/// A muscle's path and its wraps with their OpenSim point ranges (placed
+/// on stretches later).
+type PathWithRanges = (MuscleDef, Vec<(String, [i64; 2])>);
+
+/// A muscle's GeometryPath: points (fixed, conditional, moving) and wraps.
+fn muscle_path(ctx: &Ctx, m: Node, gp: Node, ground: &str) -> Result<PathWithRanges, OsimError> {
+    let name = m.attribute("name").unwrap_or("").to_string();
+    let seg_of = |p: Node| -> Result<String, OsimError> {
+        let s = text(p, "socket_parent_frame")
+            .ok_or_else(|| ctx.fail(p, "needs <socket_parent_frame>"))?;
+        let b = body_name(s);
+        Ok(if b == "ground" {
+            ground.to_string()
+        } else {
+            b.to_string()
+        })
+    };
+    let coord_of = |p: Node, tag: &str| text(p, tag).map(|s| body_name(s).to_string());
+    let mut points = Vec::new();
+    if let Some(set) = child(gp, "PathPointSet").and_then(|s| child(s, "objects")) {
+        for p in elements(set) {
+            let kind = match p.tag_name().name() {
+                "PathPoint" => PointDefKind::Fixed,
+                "ConditionalPathPoint" => {
+                    let c = coord_of(p, "socket_coordinate")
+                        .ok_or_else(|| ctx.fail(p, "needs <socket_coordinate>"))?;
+                    let r = numbers(ctx, p, "range")?;
+                    let [lo, hi] = r.as_slice() else {
+                        return Err(ctx.fail(p, "<range> needs two numbers"));
+                    };
+                    PointDefKind::Conditional {
+                        coordinate: c,
+                        range: [*lo, *hi],
+                    }
+                }
+                "MovingPathPoint" => {
+                    let mut comps: [Option<(String, Function)>; 3] = [None, None, None];
+                    let axes = [
+                        ("x_location", "socket_x_coordinate"),
+                        ("y_location", "socket_y_coordinate"),
+                        ("z_location", "socket_z_coordinate"),
+                    ];
+                    for (k, (loc, sock)) in axes.iter().enumerate() {
+                        if let (Some(l), Some(c)) = (child(p, loc), coord_of(p, sock)) {
+                            comps[k] = Some((c, function_in(ctx, l)?));
+                        }
+                    }
+                    PointDefKind::Moving(comps)
+                }
+                other => {
+                    return Err(ctx.fail(p, format!("path point type {other} is not supported")));
+                }
+            };
+            let location = if child(p, "location").is_some() {
+                vec3(ctx, p, "location")?
+            } else {
+                Vec3::zeros()
+            };
+            points.push(PointDef {
+                segment: seg_of(p)?,
+                position: location,
+                kind,
+            });
+        }
+    }
+    if points.len() < 2 {
+        return Err(ctx.fail(m, "a muscle path needs at least two path points"));
+    }
+    let mut wraps = Vec::new();
+    if let Some(set) = child(gp, "PathWrapSet").and_then(|s| child(s, "objects")) {
+        for w in elements(set) {
+            let obj = text(w, "wrap_object").ok_or_else(|| ctx.fail(w, "needs <wrap_object>"))?;
+            let r = numbers(ctx, w, "range")?;
+            let range = match r.as_slice() {
+                [a, b] => [*a as i64, *b as i64],
+                _ => [-1, -1],
+            };
+            wraps.push((obj.to_string(), range));
+        }
+    }
+    Ok((
+        MuscleDef {
+            name,
+            points,
+            wraps: Vec::new(),
+            origin_on: None,
+        },
+        wraps,
+    ))
+}
+
+/// Give each wrap the stretch (point k → k+1) within its OpenSim point range
+/// (1-based, −1 = first or last point) whose straight line passes closest
+/// to the obstacle's surface at the default posture, among the stretches
+/// with both ends outside it: OpenSim tries the wrap on every stretch of the
+/// range, digitus fixes one (docs/opensim.md).
+fn place_wraps(m: PathWithRanges, model: &CompiledModel, obstacles: &[ObstacleDef]) -> MuscleDef {
+    let (mut def, wraps) = m;
+    let sk = &model.skeleton;
+    let n = def.points.len();
+    let poses = sk.poses(&sk.default_q()).ok();
+    let world = |seg: &str, p: &Vec3| -> Option<Vec3> {
+        Some(sk.point_position(poses.as_ref()?, sk.segment(seg)?, p))
+    };
+    for (obj, [a, b]) in wraps {
+        let first = if a < 1 {
+            0
+        } else {
+            (a as usize - 1).min(n - 2)
+        };
+        let last = if b < 1 {
+            n - 2
+        } else {
+            (b as usize).saturating_sub(2).clamp(first, n - 2)
+        };
+        let after = obstacles
+            .iter()
+            .find(|o| o.name == obj)
+            .and_then(|o| {
+                let c = world(&o.segment, &o.frame.translation.vector)?;
+                (first..=last)
+                    .filter_map(|k| {
+                        let p = world(&def.points[k].segment, &def.points[k].position)?;
+                        let q = world(&def.points[k + 1].segment, &def.points[k + 1].position)?;
+                        // a stretch with an end inside the obstacle cannot carry it
+                        let x = sk.segment_pose(poses.as_ref()?, sk.segment(&o.segment)?) * o.frame;
+                        let local = |v: &Vec3| {
+                            x.inverse_transform_point(&nalgebra::Point3::from(*v))
+                                .coords
+                        };
+                        let query = WrapQuery {
+                            a: local(&p),
+                            b: local(&q),
+                            hint: o.hint,
+                            warm: None,
+                        };
+                        if matches!(
+                            wrap(&o.shape, &query),
+                            Err(WrapError::EndpointInside { .. })
+                        ) {
+                            return None;
+                        }
+                        let d = q - p;
+                        let t = if d.norm_squared() > 0.0 {
+                            ((c - p).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+                        } else {
+                            0.0
+                        };
+                        Some((k, ((p + d * t) - c).norm() - o.shape.size()))
+                    })
+                    .min_by(|x, y| x.1.total_cmp(&y.1))
+                    .map(|(k, _)| k)
+            })
+            .unwrap_or(first);
+        def.wraps.push((obj, after));
+    }
+    def.wraps.sort_by_key(|w| w.1);
+    def
 }

@@ -72,6 +72,10 @@ pub struct Obstacle {
     pub shape: Shape,
     /// Optional side hint, a point in the obstacle frame [m].
     pub hint: Option<Vec3>,
+    /// If a neighbouring path point lies inside the obstacle, skip the wrap
+    /// (the path runs straight and the contact says so) instead of failing:
+    /// OpenSim's behaviour, set for imported models.
+    pub skip_when_end_inside: bool,
 }
 
 /// An obstacle on a path: which one and which point it follows.
@@ -125,6 +129,9 @@ pub struct Contact {
     pub wrap_angle: Real,
     /// Solver iterations.
     pub iterations: usize,
+    /// The wrap was skipped because a neighbouring path point lies inside
+    /// the obstacle (only for obstacles with `skip_when_end_inside`).
+    pub skipped_end_inside: bool,
 }
 
 /// Convergence status of an evaluation.
@@ -194,6 +201,10 @@ pub enum PathError {
         message: String,
     },
 }
+
+/// Iteration count that marks a wrap skipped because a path point lies
+/// inside its obstacle (turned into `Contact::skipped_end_inside`).
+const SKIPPED: usize = usize::MAX;
 
 /// Maximum sweeps of the coupled solve of consecutive obstacles.
 const MAX_SWEEPS: usize = 200;
@@ -351,13 +362,15 @@ impl Path {
                         surface_after: 0.0,
                     });
                 }
+                let skipped = w.iterations == SKIPPED;
                 contacts.push(Contact {
                     obstacle: *j,
                     in_contact: w.in_contact,
                     enter,
                     exit,
                     wrap_angle: w.wrap_angle,
-                    iterations: w.iterations,
+                    iterations: if skipped { 0 } else { w.iterations },
+                    skipped_end_inside: skipped,
                 });
                 warm.wraps[*j] = Some(w.warm.clone());
             }
@@ -405,11 +418,18 @@ impl Path {
                     hint: o.hint,
                     warm: w,
                 };
-                wrap(&o.shape, &q).map_err(|error| PathError::Wrap {
-                    path: self.name.clone(),
-                    obstacle: o.name.clone(),
-                    error,
-                })
+                match wrap(&o.shape, &q) {
+                    Err(WrapError::EndpointInside { .. }) if o.skip_when_end_inside => {
+                        let mut w = Wrap::straight(&q.a, &q.b, (q.a + q.b) * 0.5);
+                        w.iterations = SKIPPED;
+                        Ok(w)
+                    }
+                    r => r.map_err(|error| PathError::Wrap {
+                        path: self.name.clone(),
+                        obstacle: o.name.clone(),
+                        error,
+                    }),
+                }
             };
         let world = |n: usize, p: &Vec3| (frames[n] * nalgebra::Point3::from(*p)).coords;
         let m = obs.len();

@@ -245,6 +245,7 @@ fn pulley_on_the_joint_axis_has_moment_arm_equal_to_its_radius() {
             half_length: None,
         },
         hint: Some(Vec3::new(-1.0, 0.0, 0.0)),
+        skip_when_end_inside: false,
     };
     let path = Path {
         name: "extensor".into(),
@@ -458,6 +459,7 @@ fn double_torus_contact_moment_arms_agree_three_ways() {
             through: false,
         },
         hint: None,
+        skip_when_end_inside: false,
     };
     let path = Path {
         name: "double".into(),
