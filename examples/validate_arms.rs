@@ -108,5 +108,58 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (sum2 / n as f64).sqrt(),
         (any2 / n as f64).sqrt()
     );
+    wrist(&shared)
+}
+
+/// The wrist rows (Loren et al. 1996 ranges) on ARMS 4.3 and MoBL-ARMS 4.1:
+/// each muscle's mean moment arm about `flexion` and `deviation`, its
+/// magnitude against the experimental range, its sign against the action.
+/// In both models `deviation` is positive ulnarly (ECU, the ulnar
+/// deviator, shortens as it grows), so it is compared with its sign
+/// reversed in digitus' radial-positive convention.
+fn wrist(shared: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
+    let table = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/loren1996_wrist_moment_arms.csv"))?;
+    for (label, file) in [
+        ("ARMS 4.3", "models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim"),
+        ("MoBL-ARMS 4.1", "models/mobl-arms-4.1/MOBL_ARMS_41.osim"),
+    ] {
+        let c = digitus_osim::import_file(&shared.join(file))?.model.compile()?;
+        let s = &c.skeleton;
+        println!();
+        println!("### Wrist, {label} (Loren et al. 1996 ranges)");
+        println!();
+        println!("| joint | muscle | {label} [mm] | Loren 1996 range [mm] | error to range | in range | sign of action | AnyBody [mm] |");
+        println!("|---|---|---|---|---|---|---|---|");
+        let (mut sum2, mut n, mut inside) = (0.0, 0, 0);
+        for line in table.lines().filter(|l| !l.starts_with('#') && !l.starts_with("joint")) {
+            let f: Vec<&str> = line.split(',').collect();
+            let (joint, muscle) = (f[0], f[1]);
+            let (lo, hi, anybody, sign): (f64, f64, f64, f64) = (f[2].parse()?, f[3].parse()?, f[4].parse()?, f[5].parse()?);
+            let (coord, flip) = if joint == "flex" { ("flexion", 1.0) } else { ("deviation", -1.0) };
+            let m = c.muscle(muscle)?;
+            let k = c.coordinate(coord)?;
+            let [a, b] = s.coordinates()[k.index()].range;
+            let length = |v: f64| -> Result<f64, Box<dyn std::error::Error>> {
+                let mut q = s.default_q();
+                q[k.index()] = v;
+                s.apply_couplers(&mut q);
+                Ok(c.muscle_geometry(&s.poses(&q)?, m)?.length)
+            };
+            let value = flip * -(length(b)? - length(a)?) / (b - a) * 1e3;
+            let mag = value.abs();
+            let err = if mag < lo { mag - lo } else if mag > hi { mag - hi } else { 0.0 };
+            sum2 += err * err;
+            n += 1;
+            inside += usize::from(err == 0.0);
+            let sign_ok = value * sign > 0.0;
+            println!(
+                "| {joint} | {muscle} | {value:.2} | {lo:.2}-{hi:.2} | {err:+.2} | {} | {} | {anybody:.2} |",
+                if err == 0.0 { "yes" } else { "no" },
+                if sign_ok { "right" } else { "WRONG" }
+            );
+        }
+        println!();
+        println!("{label}: distance to the experimental range RMS {:.2} mm, {inside} of {n} in range.", (sum2 / n as f64).sqrt());
+    }
     Ok(())
 }
