@@ -108,7 +108,93 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (sum2 / n as f64).sqrt(),
         (any2 / n as f64).sqrt()
     );
-    wrist(&shared)
+    wrist(&shared)?;
+    sweep(&c)
+}
+
+/// Every ARMS muscle over every coordinate it crosses (a non-zero moment arm
+/// somewhere in the coordinate's range), in 0.5° steps with the other
+/// coordinates at their defaults: the largest jump of length between
+/// neighbouring steps beyond what the analytic moment arms at both ends
+/// predict, |ΔL + ½(r₁ + r₂)Δθ|, and any evaluation that fails.
+fn sweep(c: &digitus_model::CompiledModel) -> Result<(), Box<dyn std::error::Error>> {
+    let s = &c.skeleton;
+    let step = 0.5_f64.to_radians();
+    let (mut worst, mut worst_at, mut pairs, mut evaluations) = (0.0_f64, String::new(), 0, 0);
+    let mut failures = Vec::new();
+    let mut jumps = Vec::new();
+    for (mi, m) in c.muscles.iter().enumerate() {
+        for (k, coord) in s.coordinates().iter().enumerate() {
+            if s.is_coupled(digitus_body::CoordinateIndex(k)) {
+                continue;
+            }
+            let [lo, hi] = coord.range;
+            let n = ((hi - lo) / step).ceil() as usize;
+
+            let mut crossed = false;
+            let mut samples = Vec::with_capacity(n + 1);
+            for i in 0..=n {
+                let v = (lo + step * i as f64).min(hi);
+                let mut q = s.default_q();
+                q[k] = v;
+                s.apply_couplers(&mut q);
+                evaluations += 1;
+                match c.muscle_geometry(&s.poses(&q)?, mi) {
+                    Ok(g) => {
+                        crossed |= g.moment_arms[k].abs() > 1e-9;
+                        samples.push((v, g.length, g.moment_arms[k]));
+                    }
+                    Err(e) => {
+                        failures.push(format!(
+                            "{} at {} = {:.1}°: {e}",
+                            m.name,
+                            coord.name,
+                            v.to_degrees()
+                        ));
+                        samples.clear();
+                        break;
+                    }
+                }
+            }
+            if !crossed {
+                continue;
+            }
+            pairs += 1;
+            for w in samples.windows(2) {
+                let ((v1, l1, r1), (v2, l2, r2)) = (w[0], w[1]);
+                let jump = (l2 - l1 + 0.5 * (r1 + r2) * (v2 - v1)).abs();
+                if jump > worst {
+                    worst = jump;
+                    worst_at = format!("{} over {} at {:.1}°", m.name, coord.name, v1.to_degrees());
+                }
+                if jump > 1e-4 {
+                    jumps.push(format!(
+                        "{} over {} at {:.1}°: {:.3} mm",
+                        m.name,
+                        coord.name,
+                        v1.to_degrees(),
+                        jump * 1e3
+                    ));
+                }
+            }
+        }
+    }
+    println!();
+    println!("### Sweeps of every ARMS 4.3 muscle over every coordinate it crosses (0.5° steps)");
+    println!();
+    println!(
+        "{pairs} muscle-coordinate pairs, {evaluations} evaluations; length jumps beyond the moment-arm prediction larger than 0.1 mm: {}; largest {:.4} mm ({worst_at}); failed evaluations: {}.",
+        jumps.len(),
+        worst * 1e3,
+        failures.len()
+    );
+    for j in jumps.iter().take(20) {
+        println!("- jump: {j}");
+    }
+    for f in failures.iter().take(20) {
+        println!("- failed: {f}");
+    }
+    Ok(())
 }
 
 /// The wrist rows (Loren et al. 1996 ranges) on ARMS 4.3 and MoBL-ARMS 4.1:
@@ -118,24 +204,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// deviator, shortens as it grows), so it is compared with its sign
 /// reversed in digitus' radial-positive convention.
 fn wrist(shared: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
-    let table = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/loren1996_wrist_moment_arms.csv"))?;
+    let table = std::fs::read_to_string(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("validation/loren1996_wrist_moment_arms.csv"),
+    )?;
     for (label, file) in [
-        ("ARMS 4.3", "models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim"),
+        (
+            "ARMS 4.3",
+            "models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim",
+        ),
         ("MoBL-ARMS 4.1", "models/mobl-arms-4.1/MOBL_ARMS_41.osim"),
     ] {
-        let c = digitus_osim::import_file(&shared.join(file))?.model.compile()?;
+        let c = digitus_osim::import_file(&shared.join(file))?
+            .model
+            .compile()?;
         let s = &c.skeleton;
         println!();
         println!("### Wrist, {label} (Loren et al. 1996 ranges)");
         println!();
-        println!("| joint | muscle | {label} [mm] | Loren 1996 range [mm] | error to range | in range | sign of action | AnyBody [mm] |");
+        println!(
+            "| joint | muscle | {label} [mm] | Loren 1996 range [mm] | error to range | in range | sign of action | AnyBody [mm] |"
+        );
         println!("|---|---|---|---|---|---|---|---|");
         let (mut sum2, mut n, mut inside) = (0.0, 0, 0);
-        for line in table.lines().filter(|l| !l.starts_with('#') && !l.starts_with("joint")) {
+        for line in table
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.starts_with("joint"))
+        {
             let f: Vec<&str> = line.split(',').collect();
             let (joint, muscle) = (f[0], f[1]);
-            let (lo, hi, anybody, sign): (f64, f64, f64, f64) = (f[2].parse()?, f[3].parse()?, f[4].parse()?, f[5].parse()?);
-            let (coord, flip) = if joint == "flex" { ("flexion", 1.0) } else { ("deviation", -1.0) };
+            let (lo, hi, anybody, sign): (f64, f64, f64, f64) =
+                (f[2].parse()?, f[3].parse()?, f[4].parse()?, f[5].parse()?);
+            let (coord, flip) = if joint == "flex" {
+                ("flexion", 1.0)
+            } else {
+                ("deviation", -1.0)
+            };
             let m = c.muscle(muscle)?;
             let k = c.coordinate(coord)?;
             let [a, b] = s.coordinates()[k.index()].range;
@@ -147,7 +251,13 @@ fn wrist(shared: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
             };
             let value = flip * -(length(b)? - length(a)?) / (b - a) * 1e3;
             let mag = value.abs();
-            let err = if mag < lo { mag - lo } else if mag > hi { mag - hi } else { 0.0 };
+            let err = if mag < lo {
+                mag - lo
+            } else if mag > hi {
+                mag - hi
+            } else {
+                0.0
+            };
             sum2 += err * err;
             n += 1;
             inside += usize::from(err == 0.0);
@@ -159,7 +269,10 @@ fn wrist(shared: &std::path::Path) -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         println!();
-        println!("{label}: distance to the experimental range RMS {:.2} mm, {inside} of {n} in range.", (sum2 / n as f64).sqrt());
+        println!(
+            "{label}: distance to the experimental range RMS {:.2} mm, {inside} of {n} in range.",
+            (sum2 / n as f64).sqrt()
+        );
     }
     Ok(())
 }
