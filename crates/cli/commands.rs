@@ -360,7 +360,7 @@ fn moment_arms(
     // model events along the sweep: conditional points switching (a
     // possible jump in length) and touchdown / lift-off (smooth)
     let mut events = Vec::new();
-    let mut previous: Option<(Vec<usize>, Vec<bool>)> = None;
+    let mut previous: Option<(Vec<usize>, Vec<(bool, bool)>)> = None;
     for i in 0..steps {
         let a = from + (to - from) * i as f64 / (steps - 1) as f64;
         let mut q = base.clone();
@@ -370,7 +370,12 @@ fn moment_arms(
         let g = model
             .muscle_geometry(&poses, mi)
             .with_context(|| format!("muscle '{muscle}' at {coordinate} = {a} {unit}"))?;
-        let contacts: Vec<bool> = g.state.contacts.iter().map(|c| c.in_contact).collect();
+        let contacts: Vec<(bool, bool)> = g
+            .state
+            .contacts
+            .iter()
+            .map(|c| (c.in_contact, c.skipped_end_inside))
+            .collect();
         if let Some((active, touching)) = &previous {
             let path = &model.muscles[mi].path;
             for k in 0..path.points.len() {
@@ -380,9 +385,17 @@ fn moment_arms(
                 }
             }
             for (j, (was, is)) in touching.iter().zip(&contacts).enumerate() {
-                if was != is {
-                    let name = &path.obstacles[j].obstacle.name;
-                    events.push(json!({"angle_deg": a, "event": format!("{} {name}", if *is { "touchdown on" } else { "lift-off from" })}));
+                let name = &path.obstacles[j].obstacle.name;
+                if was.0 != is.0 {
+                    events.push(json!({"angle_deg": a, "event": format!("{} {name}", if is.0 { "touchdown on" } else { "lift-off from" })}));
+                }
+                if was.1 != is.1 {
+                    let what = if is.1 {
+                        "skipped: a path point lies inside"
+                    } else {
+                        "resumed: no path point inside"
+                    };
+                    events.push(json!({"angle_deg": a, "event": format!("wrap on {name} {what} (a jump in length)")}));
                 }
             }
         }
