@@ -322,6 +322,10 @@ fn parse_range(text: &str) -> Result<(f64, f64, usize)> {
     Ok((from, to, steps))
 }
 
+/// What a sweep compares between steps: the active path points and, per
+/// obstacle, (in contact, wrap skipped because a point lies inside).
+type SweepState = (Vec<usize>, Vec<(bool, bool)>);
+
 fn moment_arms(
     model: &CompiledModel,
     muscle: &str,
@@ -360,7 +364,7 @@ fn moment_arms(
     // model events along the sweep: conditional points switching (a
     // possible jump in length) and touchdown / lift-off (smooth)
     let mut events = Vec::new();
-    let mut previous: Option<(Vec<usize>, Vec<(bool, bool)>)> = None;
+    let mut previous: Option<SweepState> = None;
     for i in 0..steps {
         let a = from + (to - from) * i as f64 / (steps - 1) as f64;
         let mut q = base.clone();
