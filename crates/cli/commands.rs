@@ -322,6 +322,10 @@ fn parse_range(text: &str) -> Result<(f64, f64, usize)> {
     Ok((from, to, steps))
 }
 
+/// A length change between sweep steps that the moment arms leave
+/// unexplained by more than this is reported as a jump [m].
+const JUMP: f64 = 5e-5;
+
 /// What a sweep compares between steps: the active path points and, per
 /// obstacle, (in contact, wrap skipped because a point lies inside).
 type SweepState = (Vec<usize>, Vec<(bool, bool)>);
@@ -365,6 +369,7 @@ fn moment_arms(
     // possible jump in length) and touchdown / lift-off (smooth)
     let mut events = Vec::new();
     let mut previous: Option<SweepState> = None;
+    let mut last_angles: Vec<f64> = Vec::new();
     for i in 0..steps {
         let a = from + (to - from) * i as f64 / (steps - 1) as f64;
         let mut q = base.clone();
@@ -403,6 +408,37 @@ fn moment_arms(
                 }
             }
         }
+        // a jump in length the moment arms do not explain (trapezoid rule
+        // over the step): a wrap that switched between two solutions, e.g.
+        // a side hint choosing the other arc of a sphere or ellipsoid
+        if let (Some(&l0), Some(&r0), Some(&a0)) = (lengths.last(), arms.last(), angles.last()) {
+            let (l0, r0, a0): (f64, f64, f64) = (l0, r0, a0);
+            let dq = to_si(a) - to_si(a0);
+            let jump: f64 = g.length - l0 + 0.5 * (r0 + g.moment_arms[c.index()]) * dq;
+            if jump.abs() > JUMP {
+                let turned = g
+                    .state
+                    .contacts
+                    .iter()
+                    .zip(&last_angles)
+                    .max_by(|x, y| {
+                        (x.0.wrap_angle - x.1)
+                            .abs()
+                            .total_cmp(&(y.0.wrap_angle - y.1).abs())
+                    })
+                    .map(|(ct, _)| {
+                        model.muscles[mi].path.obstacles[ct.obstacle]
+                            .obstacle
+                            .name
+                            .clone()
+                    });
+                let on = turned
+                    .map(|n| format!(" (the wrap on {n} changed most)"))
+                    .unwrap_or_default();
+                events.push(json!({"angle_deg": a, "event": format!("length jumps by {:.3} mm that the moment arms do not explain{on}", jump * 1e3)}));
+            }
+        }
+        last_angles = g.state.contacts.iter().map(|ct| ct.wrap_angle).collect();
         previous = Some((g.state.active.clone(), contacts));
         angles.push(a);
         lengths.push(g.length);
