@@ -6,8 +6,8 @@ use crate::error::{Location, MotionError};
 use crate::storage::number;
 use crate::table::{Metadata, Table, check_label};
 use crate::text::{
-    Header, Num, check_controls, check_header_meta, check_time, line_span, lines, parse_num,
-    push_header, push_num, split_csv,
+    Header, Num, check_controls, check_header_meta, check_time, check_width, line_span, lines,
+    parse_num, push_header, push_num, split_csv,
 };
 use std::path::Path;
 
@@ -223,13 +223,13 @@ pub fn read_csv_with(
         }
         let fields = split_csv(raw)
             .map_err(|(column, message)| MotionError::format(file, no, Some(column), message))?;
-        if fields.len() != expected {
-            return Err(MotionError::Ragged {
-                location: Location::new(file, no, fields.get(expected).map(|f| f.column)),
-                expected,
-                found: fields.len(),
-            });
-        }
+        check_width(
+            fields.len(),
+            expected,
+            fields.get(expected).map(|f| f.column),
+            file,
+            no,
+        )?;
         for (j, f) in fields.iter().enumerate() {
             let label = || names[j].clone();
             let is_time = time_index == Some(j);

@@ -5,8 +5,8 @@ use crate::ReadOptions;
 use crate::error::{Location, MotionError};
 use crate::table::{Table, check_label};
 use crate::text::{
-    Header, Num, check_controls, check_header_meta, check_time, line_span, lines, parse_num,
-    push_header, push_num, split_blanks, split_labels,
+    Header, Num, check_controls, check_header_meta, check_time, check_width, line_span, lines,
+    parse_num, push_header, push_num, split_blanks, split_labels,
 };
 use std::path::Path;
 
@@ -164,13 +164,13 @@ pub fn read_storage_with(
         if fields.is_empty() {
             continue;
         }
-        if fields.len() != expected {
-            return Err(MotionError::Ragged {
-                location: Location::new(file, no, fields.get(expected).map(|f| f.column)),
-                expected,
-                found: fields.len(),
-            });
-        }
+        check_width(
+            fields.len(),
+            expected,
+            fields.get(expected).map(|f| f.column),
+            file,
+            no,
+        )?;
         for (j, f) in fields.iter().enumerate() {
             let label = || {
                 if j == 0 {

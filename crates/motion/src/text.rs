@@ -47,6 +47,25 @@ pub(crate) struct Field<'a> {
     pub column: usize,
 }
 
+/// A data row of `found` fields must have exactly `expected`: `Ragged`
+/// otherwise, at `column`, the first surplus field's (or the line's end).
+pub(crate) fn check_width(
+    found: usize,
+    expected: usize,
+    column: Option<usize>,
+    file: Option<&Path>,
+    line: usize,
+) -> Result<(), MotionError> {
+    if found == expected {
+        return Ok(());
+    }
+    Err(MotionError::Ragged {
+        location: Location::new(file, line, column),
+        expected,
+        found,
+    })
+}
+
 /// The 1-based character column of byte offset `byte` in `line`.
 pub(crate) fn column_of(line: &str, byte: usize) -> usize {
     line.get(..byte).map_or(1, |s| s.chars().count() + 1)

@@ -6,8 +6,8 @@ use crate::error::{Location, MotionError};
 use crate::storage::number;
 use crate::table::{Metadata, Table};
 use crate::text::{
-    Field, Num, check_controls, check_text, check_time, line_span, lines, parse_num, push_num,
-    split_blanks, split_labels, split_tabs,
+    Field, Num, check_controls, check_text, check_time, check_width, line_span, lines, parse_num,
+    push_num, split_blanks, split_labels, split_tabs,
 };
 use std::path::Path;
 
@@ -273,13 +273,13 @@ pub fn read_trc(text: &str, file: Option<&Path>) -> Result<Table, MotionError> {
         while fields.len() > expected && fields.last().is_some_and(|f| f.text.is_empty()) {
             fields.pop();
         }
-        if fields.len() != expected {
-            return Err(MotionError::Ragged {
-                location: Location::new(file, no, fields.get(expected).map(|f| f.column)),
-                expected,
-                found: fields.len(),
-            });
-        }
+        check_width(
+            fields.len(),
+            expected,
+            fields.get(expected).map(|f| f.column),
+            file,
+            no,
+        )?;
         for (j, f) in fields.iter().enumerate() {
             let label = || match j {
                 0 => "Frame#".to_string(),
