@@ -22,7 +22,7 @@
 //! and the same Δz.
 
 use super::sphere::{Vec2, check_inputs, circle_wrap, cross2, hint_sense, straight};
-use super::{End, WarmStart, Wrap, WrapError, WrapQuery, check_outside, closest_parameter};
+use super::{End, Wrap, WrapError, WrapQuery, check_outside, closest_parameter};
 use crate::shape::CapsuleSurface;
 use digitus_math::{Real, Vec3};
 
@@ -113,20 +113,13 @@ fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let z2 = a.z + dz * ((cw.la + arc) / l2);
     let enter = Vec3::new(cw.t1.x, cw.t1.y, z1);
     let exit = Vec3::new(cw.t2.x, cw.t2.y, z2);
-    Ok(Wrap {
-        in_contact: true,
+    Ok(Wrap::closed_form(
         enter,
         exit,
-        surface_length: (arc / l2) * l2.hypot(dz),
-        wrap_angle: cw.theta,
-        iterations: 0,
-        warm: WarmStart {
-            in_contact: true,
-            enter,
-            exit,
-            params: [cw.theta, sense, 0.0, 0.0],
-        },
-    })
+        (arc / l2) * l2.hypot(dz),
+        cw.theta,
+        sense,
+    ))
 }
 
 /// The capsule of half length `h` (see [`wrap_cylinder`]).

@@ -107,6 +107,31 @@ impl Wrap {
         }
     }
 
+    /// A closed-form wrap (sphere, cylinder) in contact: the arc angle θ
+    /// and the sense of rotation are kept for the warm start.
+    pub(crate) fn closed_form(
+        enter: Vec3,
+        exit: Vec3,
+        surface_length: Real,
+        theta: Real,
+        sense: Real,
+    ) -> Wrap {
+        Wrap {
+            in_contact: true,
+            enter,
+            exit,
+            surface_length,
+            wrap_angle: theta,
+            iterations: 0,
+            warm: WarmStart {
+                in_contact: true,
+                enter,
+                exit,
+                params: [theta, sense, 0.0, 0.0],
+            },
+        }
+    }
+
     /// The straight, contact-free solution a → b.
     pub fn straight(a: &Vec3, b: &Vec3, closest: Vec3) -> Wrap {
         let _ = (a, b);

@@ -15,7 +15,7 @@
 //! ball, so the length is C¹ through touchdown (θ → 0, the two tangent
 //! points merge with the closest point of the segment).
 
-use super::{End, WarmStart, Wrap, WrapError, WrapQuery, check_outside, closest_parameter};
+use super::{End, Wrap, WrapError, WrapQuery, check_outside, closest_parameter};
 use digitus_math::{Real, Vec3};
 use nalgebra::Vector2;
 use std::f64::consts::TAU;
@@ -184,20 +184,13 @@ pub fn wrap_sphere(radius: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     }
     let to3 = |p: &Vec2| e1 * p.x + e2 * p.y;
     let (enter, exit) = (to3(&cw.t1), to3(&cw.t2));
-    Ok(Wrap {
-        in_contact: true,
+    Ok(Wrap::closed_form(
         enter,
         exit,
-        surface_length: r * cw.theta,
-        wrap_angle: cw.theta,
-        iterations: 0,
-        warm: WarmStart {
-            in_contact: true,
-            enter,
-            exit,
-            params: [cw.theta, sense, 0.0, 0.0],
-        },
-    })
+        r * cw.theta,
+        cw.theta,
+        sense,
+    ))
 }
 
 /// The straight solution with the warm start filled.
