@@ -95,7 +95,26 @@ impl Skeleton {
     ) -> Result<Vec<Real>, BodyError> {
         self.check_input("qdot", qdot)?;
         self.check_input("qddot", qddot)?;
-        let inertia = self.node_inertias(poses);
+        Ok(self.rnea(
+            poses,
+            &self.node_inertias(poses),
+            qdot,
+            qddot,
+            gravity_g,
+            external,
+        ))
+    }
+
+    /// The recursive Newton-Euler pass over given node inertias.
+    fn rnea(
+        &self,
+        poses: &Poses,
+        inertia: &[SpatialInertia],
+        qdot: &[Real],
+        qddot: &[Real],
+        gravity_g: &Vec3,
+        external: &[(SegmentIndex, Force)],
+    ) -> Vec<Real> {
         let (v, adot) = self.node_velocities(poses, qdot);
         let mut f = vec![Force::zero(); self.nodes.len()];
         let mut acc = vec![Motion::zero(); self.nodes.len()];
@@ -134,7 +153,7 @@ impl Skeleton {
                 f[p] = f[p].add(&f[i]);
             }
         }
-        Ok(tau)
+        tau
     }
 
     /// Bias forces b(q, q̇, g) = inverse dynamics with q̈ = 0: Coriolis,
@@ -154,7 +173,11 @@ impl Skeleton {
     /// path from the root to axis k. Rows and columns of dependent
     /// coordinates are zero.
     pub fn mass_matrix(&self, poses: &Poses) -> DMat {
-        let mut ic = self.node_inertias(poses);
+        self.crba(poses, self.node_inertias(poses))
+    }
+
+    /// The composite rigid-body pass over given node inertias.
+    fn crba(&self, poses: &Poses, mut ic: Vec<SpatialInertia>) -> DMat {
         for i in (1..self.nodes.len()).rev() {
             if let Some(p) = self.nodes[i].parent {
                 ic[p] = ic[p].add(&ic[i]);
@@ -194,8 +217,11 @@ impl Skeleton {
         let mut qdot = qdot.to_vec();
         self.check_input("qdot", &qdot)?;
         self.apply_couplers_velocity(poses.q(), &mut qdot);
-        let b = self.bias_forces(&poses, &qdot, gravity_g)?;
-        let m = self.mass_matrix(&poses);
+        // one set of node inertias for both passes
+        let inertia = self.node_inertias(&poses);
+        let zero = vec![0.0; self.n_coordinates()];
+        let b = self.rnea(&poses, &inertia, &qdot, &zero, gravity_g, &[]);
+        let m = self.crba(&poses, inertia);
         let free: Vec<usize> = (0..self.n_coordinates())
             .filter(|&c| self.is_free(crate::CoordinateIndex(c)))
             .collect();
