@@ -108,11 +108,108 @@ fn shared_models_import_with_their_coordinates() {
                 "{file}: segment {i} at {p:?}"
             );
         }
-        assert!(
-            imp.is_partial(),
-            "{file}: muscles are listed as not imported"
-        );
+        // ARMS and Gonzalez import completely; MoBL's four shoulder
+        // Ligaments have no digitus force model yet and are listed
+        let partial: Vec<&str> = imp
+            .report
+            .iter()
+            .filter(|r| r.mechanics)
+            .map(|r| r.element.as_str())
+            .collect();
+        if file.contains("MOBL") {
+            assert_eq!(partial, ["Ligament"; 4], "{file}");
+        } else {
+            assert!(partial.is_empty(), "{file}: {partial:?}");
+        }
     }
+}
+
+/// ARMS 4.3's forces, against the file (McFarland et al. 2022): 43 Millard
+/// muscles with their own curve parameters, 16 bushings (passive joint
+/// torques), 4 coordinate-limit forces converted from OpenSim's degree
+/// units; the passive torques are finite over the default posture.
+#[test]
+fn arms_forces_are_imported_with_their_parameters() {
+    let path = shared().join("models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim");
+    let imp = digitus_osim::import_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let m = &imp.model;
+    let hills: Vec<_> = m.muscles.iter().filter_map(|m| m.hill.as_ref()).collect();
+    assert_eq!(hills.len(), 43);
+    let ecrl = m
+        .muscles
+        .iter()
+        .find(|m| m.name == "ECRL")
+        .and_then(|m| m.hill.as_ref())
+        .unwrap_or_else(|| panic!("ECRL"));
+    // file lines 5103-5135
+    assert_eq!(ecrl.max_isometric_force, 337.3);
+    assert_eq!(ecrl.optimal_fiber_length, 0.081);
+    assert_eq!(ecrl.tendon_slack_length, 0.244);
+    assert_eq!(ecrl.activation.minimum, 0.01);
+    match &ecrl.model {
+        digitus_muscle::HillModel::Millard2012(p) => {
+            assert_eq!(p.active_force_length.min_norm_active_fiber_length, 0.4327);
+            assert_eq!(p.active_force_length.shallow_ascending_slope, 0.4613);
+            assert_eq!(p.fiber_force_length.strain_at_one_norm_force, 0.6405);
+            assert_eq!(
+                p.fiber_force_length.stiffness_at_one_norm_force,
+                Some(6.3163)
+            );
+            assert_eq!(p.tendon_force_length.strain_at_one_norm_force, 0.033);
+            assert_eq!(p.tendon_force_length.norm_force_at_toe_end, Some(0.2255));
+        }
+        other => panic!("{other:?}"),
+    }
+    let count = |kw: &str| -> usize {
+        m.mechanisms
+            .iter()
+            .filter(|x| x.kind.keyword() == kw)
+            .map(|x| match &x.kind {
+                digitus_model::MechanismKind::Bushing(l) => l.len(),
+                digitus_model::MechanismKind::CoordinateLimit(l) => l.len(),
+                _ => 0,
+            })
+            .sum()
+    };
+    assert_eq!((count("bushing"), count("coordinate_limit")), (16, 4));
+    // deviation_ligaments: upper limit 0.349066 "degrees" as OpenSim reads it
+    let lim = m
+        .mechanisms
+        .iter()
+        .find_map(|x| match &x.kind {
+            digitus_model::MechanismKind::CoordinateLimit(l) => Some(l[0].clone()),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no limits"));
+    assert_eq!(lim.coordinate, "deviation");
+    assert!((lim.range[1] - 0.349_065_850_398_866_01_f64.to_radians()).abs() < 1e-15);
+    assert!(
+        (lim.stiffness[1] - 3013.534_548_848_030_2 * 180.0 / std::f64::consts::PI).abs() < 1e-9
+    );
+    let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
+    let q = c.skeleton.default_q();
+    let tau = c
+        .passive_forces(&q, &vec![0.0; q.len()])
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(tau.iter().all(|t| t.is_finite()), "{tau:?}");
+    // Gonzalez 1997: 25 Schutte muscles with the file's damping 0.05
+    let path = shared().join("models/gonzalez-1997-wrist/wrist.osim");
+    let imp = digitus_osim::import_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let schutte: Vec<_> = imp
+        .model
+        .muscles
+        .iter()
+        .filter_map(|m| match m.hill.as_ref().map(|h| &h.model) {
+            Some(digitus_muscle::HillModel::Schutte1993(s)) => Some(s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(schutte.len(), 25);
+    assert!(
+        schutte
+            .iter()
+            .all(|s| s.damping == 0.05 && s.passive_force_length.is_some())
+    );
 }
 
 /// ARMS 4.3 muscle paths: every one of the 43 muscles is imported with its

@@ -818,7 +818,7 @@ impl Skeleton {
     }
 
     /// Check the length and finiteness of an input vector.
-    pub(crate) fn check_input(&self, what: &'static str, v: &[Real]) -> Result<(), BodyError> {
+    pub fn check_input(&self, what: &'static str, v: &[Real]) -> Result<(), BodyError> {
         if v.len() != self.n_coordinates() {
             return Err(BodyError::Dimension {
                 what,

@@ -6,7 +6,10 @@
 //! wrong types, dangling names, unphysical values.
 
 use crate::error::{Location, ModelError};
-use crate::mechanism::{ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind};
+use crate::mechanism::{
+    Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointSpringDamper, Mechanism,
+    MechanismKind, SegmentFrame,
+};
 use crate::model::Model;
 use crate::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind, TendonOrigin};
 use crate::scale::Subject;
@@ -16,6 +19,7 @@ use digitus_body::{
 };
 use digitus_math::function::Function;
 use digitus_math::{Iso3, Mat3, Real, Vec3, pose, rotation_xyz, xyz_angles};
+use digitus_muscle::MuscleTendon;
 use digitus_path::Shape;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -92,6 +96,8 @@ struct FileMuscle {
     wraps: Vec<FileWrap>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     origin_on: Option<FileTendonOrigin>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    hill: Option<MuscleTendon>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -283,6 +289,67 @@ struct FileMechanism {
     couplers: Option<Vec<FileCoupler>>,
     #[serde(default, rename = "joint", skip_serializing_if = "Option::is_none")]
     springs: Option<Vec<FileSpring>>,
+    #[serde(default, rename = "limit", skip_serializing_if = "Option::is_none")]
+    limits: Option<Vec<FileLimit>>,
+    #[serde(default, rename = "bushing", skip_serializing_if = "Option::is_none")]
+    bushings: Option<Vec<FileBushing>>,
+}
+
+/// A coordinate-limit force: rotational keys with `range_deg`,
+/// translational ones with `range_m`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileLimit {
+    coordinate: S<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    range_deg: Option<[Real; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    range_m: Option<[Real; 2]>,
+    /// [below the lower limit, above the upper limit]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    stiffness_nm_per_rad: Option<[Real; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    stiffness_n_per_m: Option<[Real; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    damping_nms_per_rad: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    damping_ns_per_m: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    transition_deg: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    transition_m: Option<Real>,
+}
+
+/// A bushing: moments [N·m] as functions of the X-Y-Z deflection angles
+/// [rad], forces [N] of the deflections [m].
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileBushing {
+    name: String,
+    segment1: String,
+    position1_m: [Real; 3],
+    #[serde(default)]
+    rotation1_deg: [Real; 3],
+    segment2: String,
+    position2_m: [Real; 3],
+    #[serde(default)]
+    rotation2_deg: [Real; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    moment_x_nm: Option<Function>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    moment_y_nm: Option<Function>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    moment_z_nm: Option<Function>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    force_x_n: Option<Function>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    force_y_n: Option<Function>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    force_z_n: Option<Function>,
+    #[serde(default, skip_serializing_if = "is_zero3")]
+    rotational_damping_nms_per_rad: [Real; 3],
+    #[serde(default, skip_serializing_if = "is_zero3")]
+    translational_damping_ns_per_m: [Real; 3],
 }
 
 #[derive(Serialize, Deserialize)]
@@ -624,20 +691,33 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             src.error(Some(span), format!("mechanism '{name}': {msg}"))
         };
         let kind = m.kind.get_ref().as_str();
-        let extra = |present: bool, key: &str| -> Result<(), ModelError> {
-            if present {
-                Err(fail(
-                    m.kind.span(),
-                    format!("key '{key}' does not belong to a {kind} mechanism"),
-                ))
-            } else {
-                Ok(())
-            }
+        // each kind takes its own keys only
+        let present = [
+            (
+                "forearm/gravity_m_s2",
+                m.forearm.is_some() || m.gravity_m_s2.is_some(),
+            ),
+            ("joint", m.springs.is_some()),
+            ("coupler", m.couplers.is_some()),
+            ("limit", m.limits.is_some()),
+            ("bushing", m.bushings.is_some()),
+        ];
+        let own = match kind {
+            "gravity" => "forearm/gravity_m_s2",
+            "joint_viscoelastic" => "joint",
+            "coordinate_coupling" => "coupler",
+            "coordinate_limit" => "limit",
+            "bushing" => "bushing",
+            _ => "",
         };
+        if let Some((key, _)) = present.iter().find(|(k, p)| *p && *k != own) {
+            return Err(fail(
+                m.kind.span(),
+                format!("key '{key}' does not belong to a {kind} mechanism"),
+            ));
+        }
         let mk = match kind {
             "gravity" => {
-                extra(m.couplers.is_some(), "coupler")?;
-                extra(m.springs.is_some(), "joint")?;
                 let g = match (&m.forearm, m.gravity_m_s2) {
                     (Some(f), None) => Gravity::Forearm(ForearmOrientation::parse(f.get_ref()).ok_or_else(|| {
                         fail(f.span(), format!("key 'forearm': expected pronated, supinated or neutral, got \"{}\"", f.get_ref()))
@@ -648,11 +728,6 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
                 MechanismKind::Gravity(g)
             }
             "joint_viscoelastic" => {
-                extra(m.couplers.is_some(), "coupler")?;
-                extra(
-                    m.forearm.is_some() || m.gravity_m_s2.is_some(),
-                    "forearm/gravity_m_s2",
-                )?;
                 let mut list = Vec::new();
                 for s in m.springs.iter().flatten() {
                     if !spec
@@ -684,11 +759,6 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
                 MechanismKind::JointViscoelastic(list)
             }
             "coordinate_coupling" => {
-                extra(m.springs.is_some(), "joint")?;
-                extra(
-                    m.forearm.is_some() || m.gravity_m_s2.is_some(),
-                    "forearm/gravity_m_s2",
-                )?;
                 let mut list = Vec::new();
                 for c in m.couplers.iter().flatten() {
                     if m.enabled {
@@ -723,11 +793,39 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
                 }
                 MechanismKind::CoordinateCoupling(list)
             }
+            "coordinate_limit" => {
+                let mut list = Vec::new();
+                for l in m.limits.iter().flatten() {
+                    list.push(read_limit(l).map_err(|e| fail(l.coordinate.span(), e))?);
+                }
+                MechanismKind::CoordinateLimit(list)
+            }
+            "bushing" => MechanismKind::Bushing(
+                m.bushings
+                    .iter()
+                    .flatten()
+                    .map(|b| Bushing {
+                        name: b.name.clone(),
+                        frame1: SegmentFrame {
+                            segment: b.segment1.clone(),
+                            frame: frame(b.position1_m, b.rotation1_deg),
+                        },
+                        frame2: SegmentFrame {
+                            segment: b.segment2.clone(),
+                            frame: frame(b.position2_m, b.rotation2_deg),
+                        },
+                        moment: [&b.moment_x_nm, &b.moment_y_nm, &b.moment_z_nm].map(Clone::clone),
+                        force: [&b.force_x_n, &b.force_y_n, &b.force_z_n].map(Clone::clone),
+                        rotational_damping: vec3(b.rotational_damping_nms_per_rad),
+                        translational_damping: vec3(b.translational_damping_ns_per_m),
+                    })
+                    .collect(),
+            ),
             other => {
                 return Err(fail(
                     m.kind.span(),
                     format!(
-                        "key 'kind': expected gravity, joint_viscoelastic or coordinate_coupling, got \"{other}\""
+                        "key 'kind': expected gravity, joint_viscoelastic, coordinate_coupling, coordinate_limit or bushing, got \"{other}\""
                     ),
                 ));
             }
@@ -852,6 +950,7 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             points,
             wraps,
             origin_on,
+            hill: m.hill.clone(),
         });
     }
 
@@ -1101,6 +1200,8 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                     gravity_m_s2: None,
                     couplers: None,
                     springs: None,
+                    limits: None,
+                    bushings: None,
                 };
                 match &m.kind {
                     MechanismKind::Gravity(Gravity::Forearm(o)) => {
@@ -1115,6 +1216,42 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                                     stiffness_nm_per_rad: s.stiffness,
                                     damping_nms_per_rad: s.damping,
                                     rest_deg: tidy_deg(s.rest.to_degrees()),
+                                })
+                                .collect(),
+                        )
+                    }
+                    MechanismKind::CoordinateLimit(list) => {
+                        out.limits = Some(
+                            list.iter()
+                                .map(|l| file_limit(l, &model.skeleton.coordinates))
+                                .collect(),
+                        )
+                    }
+                    MechanismKind::Bushing(list) => {
+                        out.bushings = Some(
+                            list.iter()
+                                .map(|b| {
+                                    let [mx, my, mz] = b.moment.clone();
+                                    let [fx, fy, fz] = b.force.clone();
+                                    FileBushing {
+                                        name: b.name.clone(),
+                                        segment1: b.frame1.segment.clone(),
+                                        position1_m: arr(&b.frame1.frame.translation.vector),
+                                        rotation1_deg: deg3(&b.frame1.frame),
+                                        segment2: b.frame2.segment.clone(),
+                                        position2_m: arr(&b.frame2.frame.translation.vector),
+                                        rotation2_deg: deg3(&b.frame2.frame),
+                                        moment_x_nm: mx,
+                                        moment_y_nm: my,
+                                        moment_z_nm: mz,
+                                        force_x_n: fx,
+                                        force_y_n: fy,
+                                        force_z_n: fz,
+                                        rotational_damping_nms_per_rad: arr(&b.rotational_damping),
+                                        translational_damping_ns_per_m: arr(
+                                            &b.translational_damping
+                                        ),
+                                    }
                                 })
                                 .collect(),
                         )
@@ -1149,6 +1286,72 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
     Ok(format!(
         "# digitus model file (docs/model-format.md). SI units as the key names say;\n# angles in degrees; frames: X volar, Y proximal, Z radial (right hand).\n{body}"
     ))
+}
+
+/// A limit from its file form: rotational (`range_deg` with the per-rad
+/// keys) or translational (`range_m` with the per-m keys).
+fn read_limit(l: &FileLimit) -> Result<CoordinateLimit, String> {
+    let (range, stiffness, damping, transition, other) = match (l.range_deg, l.range_m) {
+        (Some(r), None) => (
+            r.map(Real::to_radians),
+            l.stiffness_nm_per_rad,
+            l.damping_nms_per_rad,
+            l.transition_deg.map(Real::to_radians),
+            l.stiffness_n_per_m.is_some()
+                || l.damping_ns_per_m.is_some()
+                || l.transition_m.is_some(),
+        ),
+        (None, Some(r)) => (
+            r,
+            l.stiffness_n_per_m,
+            l.damping_ns_per_m,
+            l.transition_m,
+            l.stiffness_nm_per_rad.is_some()
+                || l.damping_nms_per_rad.is_some()
+                || l.transition_deg.is_some(),
+        ),
+        _ => return Err("a limit needs exactly one of range_deg or range_m".into()),
+    };
+    if other {
+        return Err("mixes rotational (_deg, _per_rad) and translational (_m, _per_m) keys".into());
+    }
+    Ok(CoordinateLimit {
+        coordinate: l.coordinate.get_ref().clone(),
+        range,
+        stiffness: stiffness.ok_or("a limit needs its stiffness ([lower, upper])")?,
+        damping: damping.unwrap_or(0.0),
+        transition: transition.ok_or("a limit needs its transition width")?,
+    })
+}
+
+fn file_limit(l: &CoordinateLimit, coordinates: &[CoordinateSpec]) -> FileLimit {
+    let rotational = coordinates
+        .iter()
+        .find(|c| c.name == l.coordinate)
+        .is_none_or(|c| c.motion == AxisMotion::Rotation);
+    let mut f = FileLimit {
+        coordinate: sp(l.coordinate.clone()),
+        range_deg: None,
+        range_m: None,
+        stiffness_nm_per_rad: None,
+        stiffness_n_per_m: None,
+        damping_nms_per_rad: None,
+        damping_ns_per_m: None,
+        transition_deg: None,
+        transition_m: None,
+    };
+    if rotational {
+        f.range_deg = Some(l.range.map(|x| tidy_deg(x.to_degrees())));
+        f.stiffness_nm_per_rad = Some(l.stiffness);
+        f.damping_nms_per_rad = Some(l.damping);
+        f.transition_deg = Some(tidy_deg(l.transition.to_degrees()));
+    } else {
+        f.range_m = Some(l.range);
+        f.stiffness_n_per_m = Some(l.stiffness);
+        f.damping_ns_per_m = Some(l.damping);
+        f.transition_m = Some(l.transition);
+    }
+    f
 }
 
 fn file_obstacle(o: &ObstacleDef) -> FileObstacle {
@@ -1260,6 +1463,7 @@ fn file_muscle(m: &MuscleDef, coordinates: &[CoordinateSpec]) -> FileMuscle {
             muscle: t.muscle.clone(),
             distal_length_m: t.distal_length,
         }),
+        hill: m.hill.clone(),
     }
 }
 
@@ -1381,6 +1585,15 @@ mod tests {
             ],
             wraps: vec![("mcp2_head".into(), 2), ("a1".into(), 2)],
             origin_on: None,
+            hill: Some(digitus_muscle::MuscleTendon {
+                max_isometric_force: 91.0,
+                optimal_fiber_length: 0.075,
+                tendon_slack_length: 0.27,
+                pennation_at_optimal: 0.122,
+                max_contraction_velocity: 10.0,
+                activation: Default::default(),
+                model: digitus_muscle::HillModel::Millard2012(Default::default()),
+            }),
         });
         m.muscles.push(MuscleDef {
             name: "LU2".into(),
@@ -1393,6 +1606,7 @@ mod tests {
                 muscle: "FDP2".into(),
                 distal_length: 0.07,
             }),
+            hill: None,
         });
         m.compile().unwrap_or_else(|e| panic!("{e}"));
         let text = to_string(&m).unwrap_or_else(|e| panic!("{e}"));
@@ -1407,6 +1621,20 @@ mod tests {
         ) {
             assert!((a[0] - b[0]).abs() < 1e-15 && (a[1] - b[1]).abs() < 1e-15);
             *b = *a;
+        }
+        // so do angles of the Hill model
+        let (h, hb) = (m.muscles[0].hill.as_ref(), back.muscles[0].hill.as_mut());
+        if let (Some(h), Some(hb)) = (h, hb) {
+            assert!((h.pennation_at_optimal - hb.pennation_at_optimal).abs() < 1e-15);
+            hb.pennation_at_optimal = h.pennation_at_optimal;
+            if let (
+                digitus_muscle::HillModel::Millard2012(a),
+                digitus_muscle::HillModel::Millard2012(b),
+            ) = (&h.model, &mut hb.model)
+            {
+                assert!((a.maximum_pennation - b.maximum_pennation).abs() < 1e-15);
+                b.maximum_pennation = a.maximum_pennation;
+            }
         }
         assert_eq!(back.muscles, m.muscles);
         assert_eq!(back.obstacles.len(), 2);

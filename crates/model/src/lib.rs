@@ -21,11 +21,13 @@ pub mod hand;
 mod mechanism;
 mod model;
 pub mod muscle;
+mod passive;
 mod scale;
 
 pub use error::ModelError;
 pub use mechanism::{
-    ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind, STANDARD_GRAVITY,
+    Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointSpringDamper, Mechanism,
+    MechanismKind, STANDARD_GRAVITY, SegmentFrame,
 };
 pub use model::{CompiledModel, Model, MuscleGeometry};
 pub use scale::{Subject, scale_model};

@@ -6,7 +6,8 @@
 //! passive forces, tendon compliance and the rest of the mechanism library.
 
 use digitus_body::CouplerSpec;
-use digitus_math::{Real, Vec3};
+use digitus_math::function::Function;
+use digitus_math::{Iso3, Real, Vec3};
 
 /// Standard gravity, 9.80665 m/s² (3rd CGPM, 1901).
 pub const STANDARD_GRAVITY: Real = 9.806_65;
@@ -81,6 +82,60 @@ pub struct JointSpringDamper {
     pub rest: Real,
 }
 
+/// A one-sided stiffening spring at each end of a coordinate's range, with
+/// damping there (OpenSim's `CoordinateLimitForce`). Beyond the upper limit
+/// q_u the generalised force is τ = −K_u s_u(q) (q − q_u) − β s_u(q) q̇,
+/// with s_u rising smoothly from 0 at q_u to 1 at q_u + w (and mirrored at
+/// the lower limit). Rotational values in rad and N·m/rad, translational in
+/// m and N/m.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CoordinateLimit {
+    /// Coordinate name.
+    pub coordinate: String,
+    /// Lower and upper limit [rad or m].
+    pub range: [Real; 2],
+    /// Stiffness below the lower and above the upper limit [N·m/rad or N/m].
+    pub stiffness: [Real; 2],
+    /// Damping beyond the limits [N·m·s/rad or N·s/m].
+    pub damping: Real,
+    /// Width w of the transition to full stiffness [rad or m].
+    pub transition: Real,
+}
+
+/// A frame fixed on a segment: its pose in the segment frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SegmentFrame {
+    /// Segment name.
+    pub segment: String,
+    /// Pose in the segment frame.
+    pub frame: Iso3,
+}
+
+/// A bushing between two frames whose restoring moments and forces are
+/// functions of the deflection (OpenSim's `FunctionBasedBushingForce`, the
+/// ARMS 4.3 passive joint torques). The deflection of frame 2 from frame 1
+/// is θ = body-fixed X-Y-Z angles of R₁ᵀR₂ and δ = R₁ᵀ(o₂ − o₁); the
+/// bushing applies the generalised forces Q = −J_θᵀ (m(θ) + D_r θ̇)
+/// − J_δᵀ (f(δ) + D_t δ̇) with J = ∂(θ, δ)/∂q.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bushing {
+    /// Name.
+    pub name: String,
+    /// First frame.
+    pub frame1: SegmentFrame,
+    /// Second frame.
+    pub frame2: SegmentFrame,
+    /// Moments about X, Y, Z as functions of θx, θy, θz [rad → N·m];
+    /// `None` is zero.
+    pub moment: [Option<Function>; 3],
+    /// Forces along X, Y, Z as functions of δx, δy, δz [m → N].
+    pub force: [Option<Function>; 3],
+    /// Damping of the angle rates [N·m·s/rad].
+    pub rotational_damping: Vec3,
+    /// Damping of the deflection rates [N·s/m].
+    pub translational_damping: Vec3,
+}
+
 /// What a mechanism does.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MechanismKind {
@@ -90,6 +145,10 @@ pub enum MechanismKind {
     JointViscoelastic(Vec<JointSpringDamper>),
     /// Coordinates driven by others (e.g. DIP = 2/3 PIP).
     CoordinateCoupling(Vec<CouplerSpec>),
+    /// Stiff springs at the ends of coordinate ranges.
+    CoordinateLimit(Vec<CoordinateLimit>),
+    /// Nonlinear bushings between segment frames (passive joint torques).
+    Bushing(Vec<Bushing>),
 }
 
 impl MechanismKind {
@@ -99,6 +158,8 @@ impl MechanismKind {
             MechanismKind::Gravity(_) => "gravity",
             MechanismKind::JointViscoelastic(_) => "joint_viscoelastic",
             MechanismKind::CoordinateCoupling(_) => "coordinate_coupling",
+            MechanismKind::CoordinateLimit(_) => "coordinate_limit",
+            MechanismKind::Bushing(_) => "bushing",
         }
     }
 }

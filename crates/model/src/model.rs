@@ -3,6 +3,7 @@
 use crate::error::{Location, ModelError};
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::muscle::{MuscleDef, MusclePath, ObstacleDef, compile_muscles};
+use crate::passive::PassiveForces;
 use crate::scale::Subject;
 use digitus_body::Poses;
 use digitus_body::{BodyError, CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
@@ -27,15 +28,6 @@ pub struct Model {
     pub muscles: Vec<MuscleDef>,
 }
 
-/// One compiled spring-damper.
-#[derive(Clone, Debug)]
-struct CompiledSpring {
-    coordinate: CoordinateIndex,
-    stiffness: Real,
-    damping: Real,
-    rest: Real,
-}
-
 /// A model ready for computation.
 #[derive(Clone, Debug)]
 pub struct CompiledModel {
@@ -45,7 +37,7 @@ pub struct CompiledModel {
     pub gravity: Vec3,
     /// Muscle paths, in the model's order.
     pub muscles: Vec<MusclePath>,
-    springs: Vec<CompiledSpring>,
+    passive: PassiveForces,
 }
 
 /// Length and moment arms of one muscle at one posture.
@@ -105,24 +97,24 @@ impl Model {
             error: Box::new(e),
         })?;
         let mut gravity = Vec3::zeros();
-        let mut springs = Vec::new();
+        let mut passive = PassiveForces::default();
         for m in self.mechanisms.iter().filter(|m| m.enabled) {
+            let error = |message| mechanism_error(&m.name, message);
             match &m.kind {
                 MechanismKind::Gravity(g) => gravity += g.vector(),
                 MechanismKind::JointViscoelastic(list) => {
                     for s in list {
-                        let coordinate = skeleton.coordinate(&s.coordinate).ok_or_else(|| {
-                            mechanism_error(
-                                &m.name,
-                                format!("unknown coordinate '{}'", s.coordinate),
-                            )
-                        })?;
-                        springs.push(CompiledSpring {
-                            coordinate,
-                            stiffness: s.stiffness,
-                            damping: s.damping,
-                            rest: s.rest,
-                        });
+                        passive.add_spring(&skeleton, s).map_err(error)?;
+                    }
+                }
+                MechanismKind::CoordinateLimit(list) => {
+                    for l in list {
+                        passive.add_limit(&skeleton, l).map_err(error)?;
+                    }
+                }
+                MechanismKind::Bushing(list) => {
+                    for b in list {
+                        passive.add_bushing(&skeleton, b).map_err(error)?;
                     }
                 }
                 MechanismKind::CoordinateCoupling(_) => {}
@@ -139,7 +131,7 @@ impl Model {
             skeleton,
             gravity,
             muscles,
-            springs,
+            passive,
         })
     }
 
@@ -158,17 +150,7 @@ impl Model {
                 }
                 MechanismKind::JointViscoelastic(list) => {
                     for s in list {
-                        if !self
-                            .skeleton
-                            .coordinates
-                            .iter()
-                            .any(|c| c.name == s.coordinate)
-                        {
-                            return Err(mechanism_error(
-                                &m.name,
-                                format!("unknown coordinate '{}'", s.coordinate),
-                            ));
-                        }
+                        self.check_coordinate(&m.name, &s.coordinate)?;
                         if !(s.stiffness.is_finite()
                             && s.stiffness >= 0.0
                             && s.damping.is_finite()
@@ -185,10 +167,81 @@ impl Model {
                         }
                     }
                 }
+                MechanismKind::CoordinateLimit(list) => {
+                    for l in list {
+                        self.check_coordinate(&m.name, &l.coordinate)?;
+                        let [lo, hi] = l.range;
+                        let finite_nonneg = |v: Real| v.is_finite() && v >= 0.0;
+                        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!(
+                                    "coordinate '{}': limits must be finite with lower <= upper, got [{lo}, {hi}]",
+                                    l.coordinate
+                                ),
+                            ));
+                        }
+                        if !(l.stiffness.iter().all(|k| finite_nonneg(*k))
+                            && finite_nonneg(l.damping)
+                            && finite_nonneg(l.transition))
+                        {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!(
+                                    "coordinate '{}': stiffness, damping and transition must be finite and >= 0",
+                                    l.coordinate
+                                ),
+                            ));
+                        }
+                    }
+                }
+                MechanismKind::Bushing(list) => {
+                    for b in list {
+                        for f in [&b.frame1, &b.frame2] {
+                            if !self.skeleton.segments.iter().any(|s| s.name == f.segment) {
+                                return Err(mechanism_error(
+                                    &m.name,
+                                    format!(
+                                        "bushing '{}': unknown segment '{}'",
+                                        b.name, f.segment
+                                    ),
+                                ));
+                            }
+                        }
+                        let damping = b
+                            .rotational_damping
+                            .iter()
+                            .chain(b.translational_damping.iter());
+                        if !damping.into_iter().all(|d| d.is_finite() && *d >= 0.0) {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!("bushing '{}': damping must be finite and >= 0", b.name),
+                            ));
+                        }
+                        let functions = b.moment.iter().chain(b.force.iter()).flatten();
+                        if !functions.into_iter().all(|f| f.is_finite()) {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!("bushing '{}': a stiffness function is not finite", b.name),
+                            ));
+                        }
+                    }
+                }
                 MechanismKind::CoordinateCoupling(_) => {}
             }
         }
         Ok(())
+    }
+
+    fn check_coordinate(&self, mechanism: &str, name: &str) -> Result<(), ModelError> {
+        if self.skeleton.coordinates.iter().any(|c| c.name == name) {
+            Ok(())
+        } else {
+            Err(mechanism_error(
+                mechanism,
+                format!("unknown coordinate '{name}'"),
+            ))
+        }
     }
 }
 
@@ -201,15 +254,24 @@ fn mechanism_error(name: &str, message: String) -> ModelError {
 }
 
 impl CompiledModel {
-    /// Generalised forces of the passive joint springs and dampers,
-    /// τ = −k (q − q₀) − β q̇ [N·m], per coordinate.
-    pub fn passive_forces(&self, q: &[Real], qdot: &[Real]) -> Vec<Real> {
-        let mut tau = vec![0.0; self.skeleton.n_coordinates()];
-        for s in &self.springs {
-            let c = s.coordinate.index();
-            tau[c] -= s.stiffness * (q[c] - s.rest) + s.damping * qdot[c];
-        }
-        tau
+    /// Generalised passive forces of the enabled mechanisms [N·m or N], per
+    /// coordinate: joint springs and dampers τ = −k (q − q₀) − β q̇,
+    /// coordinate-limit springs and bushings (see [`CoordinateLimit`] and
+    /// [`Bushing`](crate::mechanism::Bushing)).
+    ///
+    /// [`CoordinateLimit`]: crate::mechanism::CoordinateLimit
+    pub fn passive_forces(&self, q: &[Real], qdot: &[Real]) -> Result<Vec<Real>, BodyError> {
+        let sk = &self.skeleton;
+        sk.check_input("qdot", qdot)?;
+        let poses = sk.poses(q)?;
+        let mut tau = vec![0.0; sk.n_coordinates()];
+        self.passive.add_to(sk, &poses, q, qdot, &mut tau);
+        Ok(tau)
+    }
+
+    /// True if the model has passive joint forces switched on.
+    pub fn has_passive_forces(&self) -> bool {
+        !self.passive.is_empty()
     }
 
     /// Forward dynamics with gravity and passive joint forces plus the
@@ -220,7 +282,7 @@ impl CompiledModel {
         qdot: &[Real],
         tau: &[Real],
     ) -> Result<Vec<Real>, BodyError> {
-        let passive = self.passive_forces(q, qdot);
+        let passive = self.passive_forces(q, qdot)?;
         let total: Vec<Real> = tau.iter().zip(&passive).map(|(a, b)| a + b).collect();
         Ok(self
             .skeleton

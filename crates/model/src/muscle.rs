@@ -1,12 +1,13 @@
 //! Muscle-tendon units of a model: their paths (points, obstacles) by name,
 //! compiled into `digitus_path::Path`s with segment indices.
 //!
-//! Force models (Hill muscles) attach to these in a later issue; here a
-//! muscle is its path.
+//! A muscle may carry the parameters of its Hill model
+//! (`digitus_muscle::MuscleTendon`).
 
 use digitus_body::{CoordinateIndex, Skeleton};
 use digitus_math::function::Function;
 use digitus_math::{Iso3, Real, Vec3};
+use digitus_muscle::MuscleTendon;
 use digitus_path::{Obstacle, Path, PathObstacle, PathPoint, PointKind, Shape};
 
 /// An obstacle attached to a segment, by name.
@@ -76,6 +77,9 @@ pub struct MuscleDef {
     pub wraps: Vec<(String, usize)>,
     /// Origin on another muscle's tendon.
     pub origin_on: Option<TendonOrigin>,
+    /// The Hill model of its force, if it has one (a path alone can still
+    /// be measured: lengths, moment arms).
+    pub hill: Option<MuscleTendon>,
 }
 
 /// A compiled muscle path.
@@ -163,6 +167,10 @@ fn compile_muscle(
     {
         if muscles[..mi].iter().any(|p| p.name == m.name) {
             return Err(format!("muscle '{}': duplicate name", m.name));
+        }
+        if let Some(h) = &m.hill {
+            h.check()
+                .map_err(|e| format!("muscle '{}': hill.{e}", m.name))?;
         }
         let mut points = Vec::with_capacity(m.points.len());
         for (pi, p) in m.points.iter().enumerate() {

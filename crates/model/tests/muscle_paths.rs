@@ -44,6 +44,7 @@ fn extensor_model() -> Model {
         ],
         wraps: vec![("mcp2_cylinder".into(), 1), ("pip2_ellipsoid".into(), 2)],
         origin_on: None,
+        hill: None,
     });
     m
 }

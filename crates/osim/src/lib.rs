@@ -23,8 +23,8 @@
 #![warn(missing_docs)]
 
 use digitus_body::{
-    AxisMotion, AxisSpec, CoordinateSpec, CouplerSpec, JointSpec, MassProperties, MassSpec,
-    SegmentSpec, SkeletonSpec,
+    AxisMotion, AxisSpec, CoordinateSpec, CouplerSpec, JointSpec, LandmarkSpec, MassProperties,
+    MassSpec, SegmentSpec, SkeletonSpec,
 };
 use digitus_math::function::{Function, Spline};
 use digitus_math::{Iso3, Mat3, Real, Vec3, pose, rotation_xyz};
@@ -34,6 +34,9 @@ use digitus_path::{Shape, WrapError, WrapQuery, wrap};
 use roxmltree::{Document, Node};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+
+mod forces;
+mod hill;
 
 /// Something of the .osim file that the import did not turn into the model.
 #[derive(Clone, Debug, PartialEq)]
@@ -442,26 +445,77 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         }
     }
 
-    // muscle paths (the force models come later)
+    // muscles: paths and Hill models
     let mut muscles = Vec::new();
     if let Some(set) = child(model_node, "ForceSet").and_then(|s| child(s, "objects")) {
         for o in elements(set) {
             if let Some(gp) = child(o, "GeometryPath") {
-                muscles.push(muscle_path(&ctx, o, gp, &ground)?);
-                report.push(ReportItem {
+                let mut m = muscle_path(&ctx, o, gp, &ground)?;
+                let item = |note: String, mechanics| ReportItem {
                     element: o.tag_name().name().into(),
                     name: o.attribute("name").unwrap_or("").into(),
                     line: ctx.line(o),
-                    note: "path imported; force model and its parameters not imported yet".into(),
-                    mechanics: true,
-                });
+                    note,
+                    mechanics,
+                };
+                match hill::hill(&ctx, o)? {
+                    Some(_) if !flag(o, "appliesForce", true) => report.push(item(
+                        "appliesForce is false: imported as a path without a force model".into(),
+                        false,
+                    )),
+                    Some(h) => m.0.hill = Some(h),
+                    None => report.push(item(
+                        format!(
+                            "path imported; its force model is not supported (muscles: {})",
+                            hill::MUSCLE_CLASSES.join(", ")
+                        ),
+                        true,
+                    )),
+                }
+                muscles.push(m);
             }
+        }
+    }
+
+    // passive forces
+    let mut forces = forces::Forces::default();
+    if let Some(set) = child(model_node, "ForceSet").and_then(|s| child(s, "objects")) {
+        for o in elements(set).filter(|o| child(*o, "GeometryPath").is_none()) {
+            let note = match forces.import(&ctx, o, &ground, &spec)? {
+                forces::Outcome::Imported => continue,
+                forces::Outcome::Disabled => "appliesForce is false: left out",
+                forces::Outcome::Unsupported => "ForceSet element not imported",
+            };
+            report.push(ReportItem {
+                element: o.tag_name().name().into(),
+                name: o.attribute("name").unwrap_or("").into(),
+                line: ctx.line(o),
+                note: note.into(),
+                mechanics: note.starts_with("ForceSet"),
+            });
+        }
+    }
+
+    // markers become landmarks
+    if let Some(set) = child(model_node, "MarkerSet").and_then(|s| child(s, "objects")) {
+        for o in elements(set).filter(|o| o.tag_name().name() == "Marker") {
+            let parent = text(o, "socket_parent_frame")
+                .ok_or_else(|| ctx.fail(o, "a Marker needs <socket_parent_frame>"))?;
+            let seg = body_name(parent);
+            spec.landmarks.push(LandmarkSpec {
+                name: o.attribute("name").unwrap_or("").to_string(),
+                segment: if seg == "ground" {
+                    ground.clone()
+                } else {
+                    seg.to_string()
+                },
+                position: vec3(&ctx, o, "location")?,
+            });
         }
     }
 
     // what else the model holds: report it
     for set_name in [
-        "ForceSet",
         "MarkerSet",
         "ContactGeometrySet",
         "ControllerSet",
@@ -469,7 +523,9 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         "ProbeSet",
     ] {
         if let Some(set) = child(model_node, set_name).and_then(|s| child(s, "objects")) {
-            for o in elements(set).filter(|o| child(*o, "GeometryPath").is_none()) {
+            let skip =
+                |o: &Node| child(*o, "GeometryPath").is_some() || o.tag_name().name() == "Marker";
+            for o in elements(set).filter(|o| !skip(o)) {
                 let mechanics = !matches!(set_name, "MarkerSet" | "ProbeSet");
                 report.push(ReportItem {
                     element: o.tag_name().name().into(),
@@ -495,6 +551,28 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
             enabled: true,
             kind: MechanismKind::CoordinateCoupling(couplers),
         });
+    }
+    for (name, kind) in [
+        (
+            "osim_springs",
+            MechanismKind::JointViscoelastic(forces.springs),
+        ),
+        ("osim_limits", MechanismKind::CoordinateLimit(forces.limits)),
+        ("osim_bushings", MechanismKind::Bushing(forces.bushings)),
+    ] {
+        let empty = match &kind {
+            MechanismKind::JointViscoelastic(l) => l.is_empty(),
+            MechanismKind::CoordinateLimit(l) => l.is_empty(),
+            MechanismKind::Bushing(l) => l.is_empty(),
+            _ => false,
+        };
+        if !empty {
+            mechanisms.push(Mechanism {
+                name: name.into(),
+                enabled: true,
+                kind,
+            });
+        }
     }
     let mut model = Model {
         name,
@@ -781,6 +859,7 @@ fn muscle_path(ctx: &Ctx, m: Node, gp: Node, ground: &str) -> Result<PathWithRan
             points,
             wraps: Vec::new(),
             origin_on: None,
+            hill: None,
         },
         wraps,
     ))

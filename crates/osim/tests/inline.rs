@@ -92,7 +92,8 @@ fn couplers_and_unsupported_elements_are_reported() {
 <ForceSet><objects>
   <Millard2012EquilibriumMuscle name="FDP"><max_isometric_force>100</max_isometric_force></Millard2012EquilibriumMuscle>
 </objects></ForceSet>
-<MarkerSet><objects><Marker name="tip"/></objects></MarkerSet>
+<MarkerSet><objects><Marker name="tip"><socket_parent_frame>/bodyset/link2</socket_parent_frame><location>0 -0.03 0.001</location></Marker></objects></MarkerSet>
+<ProbeSet><objects><JointInternalPowerProbe name="power"/></objects></ProbeSet>
 "#;
     let imp = digitus_osim::import(&doc(tail), None).unwrap_or_else(|e| panic!("{e}"));
     let c = imp.model.compile().unwrap_or_else(|e| panic!("{e}"));
@@ -113,12 +114,20 @@ fn couplers_and_unsupported_elements_are_reported() {
         .find(|r| r.name == "FDP")
         .unwrap_or_else(|| panic!("{:?}", imp.report));
     assert!(fdp.mechanics && fdp.element == "Millard2012EquilibriumMuscle" && fdp.line > 30);
-    let tip = imp
+    // markers become landmarks
+    let tip = s.landmark("tip").unwrap_or_else(|| panic!("no landmark"));
+    assert_eq!(
+        s.landmark_segment(tip),
+        s.segment("link2").unwrap_or_else(|| panic!())
+    );
+    assert_eq!(s.landmarks()[0].position, Vec3::new(0.0, -0.03, 0.001));
+    // probes are listed, without effect on the mechanics
+    let probe = imp
         .report
         .iter()
-        .find(|r| r.name == "tip")
-        .unwrap_or_else(|| panic!());
-    assert!(!tip.mechanics);
+        .find(|r| r.name == "power")
+        .unwrap_or_else(|| panic!("{:?}", imp.report));
+    assert!(!probe.mechanics);
 }
 
 #[test]
@@ -149,4 +158,97 @@ fn malformed_files_name_line_and_column() {
         e.contains("BallJoint") && e.contains("not supported"),
         "{e}"
     );
+}
+
+/// Passive forces in OpenSim's units and forms, against closed forms: a
+/// `CoordinateLimitForce` given in degrees, a bushing about the pin axis
+/// (θz = q1, so Q₁ = −m(q1) − D q̇₁), a `SpringGeneralizedForce`; and a
+/// Millard muscle's parameters, with the file's values where given and
+/// OpenSim's defaults elsewhere.
+#[test]
+fn passive_forces_and_muscle_parameters_are_imported() {
+    let tail = r#"<ForceSet><objects>
+  <CoordinateLimitForce name="lim"><coordinate>q1</coordinate>
+    <upper_stiffness>2</upper_stiffness><upper_limit>30</upper_limit>
+    <lower_stiffness>3</lower_stiffness><lower_limit>-20</lower_limit>
+    <damping>0.5</damping><transition>5</transition></CoordinateLimitForce>
+  <FunctionBasedBushingForce name="bush">
+    <socket_frame1>ground_offset</socket_frame1><socket_frame2>/bodyset/link1</socket_frame2>
+    <frames><PhysicalOffsetFrame name="ground_offset"><socket_parent>/ground</socket_parent><translation>0.1 0 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames>
+    <m_z_theta_z_function><LinearFunction><coefficients>0.7 0</coefficients></LinearFunction></m_z_theta_z_function>
+    <rotational_damping>0 0 0.02</rotational_damping>
+  </FunctionBasedBushingForce>
+  <SpringGeneralizedForce name="spring"><coordinate>q2</coordinate><stiffness>4</stiffness><rest_length>0.1</rest_length><viscosity>0.3</viscosity></SpringGeneralizedForce>
+  <Millard2012EquilibriumMuscle name="M">
+    <GeometryPath><PathPointSet><objects>
+      <PathPoint name="a"><socket_parent_frame>/ground</socket_parent_frame><location>0.12 0.01 0</location></PathPoint>
+      <PathPoint name="b"><socket_parent_frame>/bodyset/link2</socket_parent_frame><location>0.01 -0.02 0</location></PathPoint>
+    </objects></PathPointSet></GeometryPath>
+    <max_isometric_force>120</max_isometric_force><optimal_fiber_length>0.05</optimal_fiber_length>
+    <tendon_slack_length>0.2</tendon_slack_length><pennation_angle_at_optimal>0.1</pennation_angle_at_optimal>
+    <minimum_activation>0</minimum_activation>
+    <TendonForceLengthCurve><strain_at_one_norm_force>0.033</strain_at_one_norm_force></TendonForceLengthCurve>
+  </Millard2012EquilibriumMuscle>
+</objects></ForceSet>
+"#;
+    let imp = digitus_osim::import(&doc(tail), None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!imp.is_partial(), "{:?}", imp.report);
+    let mut m = imp.model.clone();
+    m.set_enabled("gravity", false)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
+    let deg = std::f64::consts::PI / 180.0;
+    let tau = |q1: f64, u1: f64, q2: f64, u2: f64| {
+        c.passive_forces(&[q1, q2], &[u1, u2])
+            .unwrap_or_else(|e| panic!("{e}"))
+    };
+    // inside the limits: bushing and spring only
+    let t = tau(0.2, 0.5, 0.3, -1.0);
+    assert!((t[0] - (-0.7 * 0.2 - 0.02 * 0.5)).abs() < 1e-12, "{t:?}");
+    assert!(
+        (t[1] - (-4.0 * (0.3 - 0.1) - 0.3 * -1.0)).abs() < 1e-12,
+        "{t:?}"
+    );
+    // beyond upper limit + transition: −(2/deg)(q − 30°) − (0.5/deg) q̇
+    let q1 = 40.0 * deg;
+    let t = tau(q1, 0.1, 0.1, 0.0);
+    let expected = -0.7 * q1 - 0.02 * 0.1 - 2.0 / deg * (q1 - 30.0 * deg) - 0.5 / deg * 0.1;
+    assert!(
+        (t[0] - expected).abs() < 1e-9 * expected.abs(),
+        "{} vs {expected}",
+        t[0]
+    );
+    // below the lower limit
+    let q1 = -30.0 * deg;
+    let t = tau(q1, 0.0, 0.1, 0.0);
+    let expected = -0.7 * q1 + 3.0 / deg * (-20.0 * deg - q1);
+    assert!(
+        (t[0] - expected).abs() < 1e-9 * expected.abs(),
+        "{} vs {expected}",
+        t[0]
+    );
+    // the muscle
+    let h = imp.model.muscles[0]
+        .hill
+        .as_ref()
+        .unwrap_or_else(|| panic!("no Hill model"));
+    assert_eq!(
+        (
+            h.max_isometric_force,
+            h.optimal_fiber_length,
+            h.tendon_slack_length
+        ),
+        (120.0, 0.05, 0.2)
+    );
+    assert_eq!((h.pennation_at_optimal, h.activation.minimum), (0.1, 0.0));
+    assert_eq!(h.activation.activation_time_constant, 0.01);
+    match &h.model {
+        digitus_muscle::HillModel::Millard2012(p) => {
+            assert_eq!(p.tendon_force_length.strain_at_one_norm_force, 0.033);
+            assert_eq!(p.fiber_force_length.strain_at_one_norm_force, 0.7);
+            assert_eq!(p.fiber_damping, 0.1);
+            assert_eq!(p.active_force_length.min_norm_active_fiber_length, 0.4441);
+        }
+        other => panic!("{other:?}"),
+    }
 }
