@@ -7,7 +7,7 @@
 //! ```
 
 use crate::error::BodyError;
-use crate::skeleton::{AxisMotion, LandmarkIndex, SegmentIndex, Skeleton};
+use crate::skeleton::{AxisMotion, CoordinateIndex, LandmarkIndex, SegmentIndex, Skeleton, Source};
 use digitus_math::spatial::Motion;
 use digitus_math::{DMat, Iso3, Real, Unit3, Vec3};
 use nalgebra::{Translation3, UnitQuaternion};
@@ -106,6 +106,32 @@ impl Skeleton {
     /// World centre of mass of a segment [m].
     pub fn segment_com(&self, poses: &Poses, s: SegmentIndex) -> Vec3 {
         self.point_position(poses, s, &self.mass_properties(s).com)
+    }
+
+    /// The free coordinates that move any of `segments` relative to the
+    /// others: those of the joints on the tree paths between them (a coupled
+    /// coordinate counts as its independent one). For a muscle, the
+    /// coordinates it crosses.
+    pub fn coordinates_between(&self, segments: &[SegmentIndex]) -> Vec<CoordinateIndex> {
+        let sets: Vec<Vec<usize>> = segments.iter().map(|s| self.ancestor_axes(*s)).collect();
+        let mut out: Vec<CoordinateIndex> = Vec::new();
+        for set in &sets {
+            for k in set {
+                // an axis above every segment moves them all together
+                if sets.iter().all(|other| other.contains(k)) {
+                    continue;
+                }
+                let c = match &self.sources[self.axes[*k].coordinate] {
+                    Source::Independent => self.axes[*k].coordinate,
+                    Source::Coupled { independent, .. } => *independent,
+                };
+                if !out.contains(&CoordinateIndex(c)) {
+                    out.push(CoordinateIndex(c));
+                }
+            }
+        }
+        out.sort_by_key(|c| c.0);
+        out
     }
 
     /// Axes on the path from the root to segment `s`.

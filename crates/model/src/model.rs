@@ -8,7 +8,7 @@ use crate::scale::Subject;
 use digitus_body::Poses;
 use digitus_body::{BodyError, CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
 use digitus_math::{Real, Vec3};
-use digitus_path::{PathError, PathState, tendon_point};
+use digitus_path::{PathError, PathState, PointKind, tendon_point};
 
 /// A model as written in a file: names and plain values.
 #[derive(Clone, Debug, PartialEq)]
@@ -327,6 +327,42 @@ impl CompiledModel {
             moment_arms: grad.into_iter().map(|g| -g).collect(),
             state,
         })
+    }
+
+    /// The free coordinates muscle `m` crosses: those of the joints between
+    /// the segments its points and obstacles ride on, and those driving its
+    /// moving and conditional points (with its host's, for a muscle that
+    /// originates on a tendon). Its moment arms about all other free
+    /// coordinates are zero.
+    pub fn crossed_coordinates(&self, m: usize) -> Vec<CoordinateIndex> {
+        let sk = &self.skeleton;
+        let mut segments = Vec::new();
+        let mut driving = Vec::new();
+        let mut muscle = Some(m);
+        while let Some(i) = muscle {
+            let path = &self.muscles[i].path;
+            segments.extend(path.points.iter().map(|p| p.segment));
+            segments.extend(path.obstacles.iter().map(|o| o.obstacle.segment));
+            for p in &path.points {
+                match &p.kind {
+                    PointKind::Fixed => {}
+                    PointKind::Conditional { coordinate, .. } => driving.push(*coordinate),
+                    PointKind::Moving { components } => {
+                        driving.extend(components.iter().flatten().map(|(c, _)| *c))
+                    }
+                }
+            }
+            muscle = self.muscles[i].origin_on.map(|(host, _)| host);
+        }
+        let mut out = sk.coordinates_between(&segments);
+        for c in driving {
+            let free = sk.coupler_of(c).map_or(c, |(independent, _)| independent);
+            if !out.contains(&free) {
+                out.push(free);
+            }
+        }
+        out.sort_by_key(|c| c.index());
+        out
     }
 
     /// Segment index by name, with an error naming the closest match.

@@ -126,11 +126,11 @@ fn smooth_step(t: Real) -> Real {
 }
 
 impl CoordinateLimit {
-    /// The generalised force at (q, q̇): τ = −K_u s_u (q − q_u)
-    /// + K_l s_l (q_l − q) − β (s_u + s_l) q̇, where s_u = S((q − q_u)/w) and
-    /// s_l = S((q_l − q)/w) (OpenSim's CoordinateLimitForce; its damping
-    /// weight k/K is s, written here so that a zero stiffness cannot give
-    /// 0/0).
+    /// The generalised force at (q, q̇):
+    /// τ = −K_u s_u (q − q_u) + K_l s_l (q_l − q) − β (s_u + s_l) q̇,
+    /// where s_u = S((q − q_u)/w) and s_l = S((q_l − q)/w) (OpenSim's
+    /// CoordinateLimitForce; its damping weight k/K is s, written here so
+    /// that a zero stiffness cannot give 0/0).
     pub fn force(&self, q: Real, qdot: Real) -> Real {
         let [lower, upper] = self.range;
         let [k_lower, k_upper] = self.stiffness;

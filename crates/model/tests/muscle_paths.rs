@@ -114,3 +114,31 @@ fn uniform_scaling_scales_length_and_moment_arms() {
         .sum::<f64>();
     assert!((v - expected).abs() < 1e-15, "{v} vs {expected}");
 }
+
+/// An extensor from the metacarpal to the middle phalanx crosses the MCP
+/// (flexion, abduction) and the PIP, and nothing else: its moment arms
+/// about every other coordinate are zero (to round-off, 1e-15 m).
+#[test]
+fn crossed_coordinates_are_the_joints_between_its_segments() {
+    let c = extensor_model().compile().unwrap_or_else(|e| panic!("{e}"));
+    let sk = &c.skeleton;
+    let m = c.muscle("EXT2").unwrap_or_else(|e| panic!("{e}"));
+    let names: Vec<&str> = c
+        .crossed_coordinates(m)
+        .iter()
+        .map(|k| sk.coordinates()[k.index()].name.as_str())
+        .collect();
+    assert_eq!(names, ["mcp2_flex", "mcp2_abd", "pip2_flex"]);
+    let poses = sk.poses(&sk.default_q()).unwrap_or_else(|e| panic!("{e}"));
+    let g = c
+        .muscle_geometry(&poses, m)
+        .unwrap_or_else(|e| panic!("{e}"));
+    for (k, r) in g.moment_arms.iter().enumerate() {
+        let crossed = names.contains(&sk.coordinates()[k].name.as_str());
+        assert!(
+            crossed || r.abs() < 1e-15,
+            "{}: {r}",
+            sk.coordinates()[k].name
+        );
+    }
+}
