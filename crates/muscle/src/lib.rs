@@ -12,6 +12,6 @@
 mod params;
 
 pub use params::{
-    Activation, ActiveForceLength, FiberForceLength, ForceVelocity, HillModel, Millard2012,
-    MuscleTendon, Schutte1993, TendonForceLength, Thelen2003,
+    Activation, ActiveForceLength, DeGrooteFregly2016, FiberForceLength, ForceVelocity, HillModel,
+    Millard2012, MuscleTendon, Schutte1993, TendonForceLength, Thelen2003,
 };

@@ -105,6 +105,69 @@ pub enum HillModel {
     Thelen2003(Thelen2003),
     /// Schutte 1993 (spline curves).
     Schutte1993(Box<Schutte1993>),
+    /// De Groote et al. 2016 closed-form (smooth) curves.
+    DeGrooteFregly2016(DeGrooteFregly2016),
+}
+
+/// `DeGrooteFregly2016Muscle`'s parameters (De Groote et al. 2016, Ann
+/// Biomed Eng 44:2922-2936; OpenSim 4 defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeGrooteFregly2016 {
+    /// Normalised fibre damping (OpenSim default 0).
+    pub fiber_damping: Real,
+    /// Passive fibre strain at one normalised force (default 0.6).
+    pub passive_fiber_strain_at_one_norm_force: Real,
+    /// Tendon strain at one normalised force (default 0.049).
+    pub tendon_strain_at_one_norm_force: Real,
+    /// Scale of the widths of the active force-length Gaussians (default 1).
+    pub active_force_width_scale: Real,
+    /// Leave out the passive fibre force.
+    pub ignore_passive_fiber_force: bool,
+    /// Treat the tendon as rigid (`ignore_tendon_compliance`).
+    pub rigid_tendon: bool,
+}
+
+impl Default for DeGrooteFregly2016 {
+    fn default() -> Self {
+        Self {
+            fiber_damping: 0.0,
+            passive_fiber_strain_at_one_norm_force: 0.6,
+            tendon_strain_at_one_norm_force: 0.049,
+            active_force_width_scale: 1.0,
+            ignore_passive_fiber_force: false,
+            rigid_tendon: false,
+        }
+    }
+}
+
+impl DeGrooteFregly2016 {
+    fn check(&self) -> Result<(), String> {
+        for (key, v) in [
+            (
+                "passive_fiber_strain_at_one_norm_force",
+                self.passive_fiber_strain_at_one_norm_force,
+            ),
+            (
+                "tendon_strain_at_one_norm_force",
+                self.tendon_strain_at_one_norm_force,
+            ),
+            ("active_force_width_scale", self.active_force_width_scale),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!(
+                    "de_groote_fregly2016.{key} must be positive and finite, got {v}"
+                ));
+            }
+        }
+        if !(self.fiber_damping.is_finite() && self.fiber_damping >= 0.0) {
+            return Err(format!(
+                "de_groote_fregly2016.fiber_damping must be non-negative, got {}",
+                self.fiber_damping
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// `Millard2012EquilibriumMuscle`'s own parameters and its four curves.
@@ -420,7 +483,9 @@ impl MuscleTendon {
         let maximum = match &self.model {
             HillModel::Millard2012(m) => m.maximum_pennation,
             HillModel::Thelen2003(t) => t.maximum_pennation,
-            HillModel::Schutte1993(_) => std::f64::consts::FRAC_PI_2,
+            HillModel::Schutte1993(_) | HillModel::DeGrooteFregly2016(_) => {
+                std::f64::consts::FRAC_PI_2
+            }
         };
         if !(0.0..maximum).contains(&self.pennation_at_optimal) {
             return Err(format!(
@@ -433,6 +498,7 @@ impl MuscleTendon {
             HillModel::Millard2012(m) => m.check(),
             HillModel::Thelen2003(t) => t.check(),
             HillModel::Schutte1993(s) => positive("schutte1993.time_scale_s", s.time_scale),
+            HillModel::DeGrooteFregly2016(d) => d.check(),
         }
     }
 }

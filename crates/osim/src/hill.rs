@@ -1,21 +1,22 @@
 //! Muscle force models: `Millard2012EquilibriumMuscle` (with its four curve
-//! blocks), `Thelen2003Muscle` and `Schutte1993Muscle_Deprecated` (with its
+//! blocks), `Thelen2003Muscle`, `DeGrooteFregly2016Muscle` and `Schutte1993Muscle_Deprecated` (with its
 //! spline curves; a file without a passive curve keeps OpenSim's built-in
 //! exponential) become a [`MuscleTendon`]; properties a file leaves out
 //! take OpenSim 4's defaults.
 
 use crate::{Ctx, OsimError, child, flag, function, number};
 use digitus_muscle::{
-    Activation, ActiveForceLength, FiberForceLength, ForceVelocity, HillModel, Millard2012,
-    MuscleTendon, Schutte1993, TendonForceLength, Thelen2003,
+    Activation, ActiveForceLength, DeGrooteFregly2016, FiberForceLength, ForceVelocity, HillModel,
+    Millard2012, MuscleTendon, Schutte1993, TendonForceLength, Thelen2003,
 };
 use roxmltree::Node;
 
 /// The muscle classes this module reads.
-pub(crate) const MUSCLE_CLASSES: [&str; 3] = [
+pub(crate) const MUSCLE_CLASSES: [&str; 4] = [
     "Millard2012EquilibriumMuscle",
     "Thelen2003Muscle",
     "Schutte1993Muscle_Deprecated",
+    "DeGrooteFregly2016Muscle",
 ];
 
 /// The Hill model of muscle element `m`, or `None` for another class.
@@ -26,6 +27,7 @@ pub(crate) fn hill(ctx: &Ctx, m: Node) -> Result<Option<MuscleTendon>, OsimError
         "Millard2012EquilibriumMuscle" => HillModel::Millard2012(millard(ctx, m)?),
         "Thelen2003Muscle" => HillModel::Thelen2003(thelen(ctx, m)?),
         "Schutte1993Muscle_Deprecated" => HillModel::Schutte1993(Box::new(schutte(ctx, m)?)),
+        "DeGrooteFregly2016Muscle" => HillModel::DeGrooteFregly2016(de_groote(ctx, m)?),
         _ => return Ok(None),
     };
     // activation dynamics: each class has its own defaults
@@ -35,6 +37,10 @@ pub(crate) fn hill(ctx: &Ctx, m: Node) -> Result<Option<MuscleTendon>, OsimError
         HillModel::Thelen2003(_) => {
             activation.activation_time_constant = 0.015;
             activation.deactivation_time_constant = 0.05;
+        }
+        HillModel::DeGrooteFregly2016(_) => {
+            activation.activation_time_constant = 0.015;
+            activation.deactivation_time_constant = 0.060;
         }
         HillModel::Schutte1993(_) => {
             // Schutte's dynamics are set by time_scale and activation1/2;
@@ -216,5 +222,24 @@ fn schutte(ctx: &Ctx, m: Node) -> Result<Schutte1993, OsimError> {
             None => None,
             Some(n) => Some(read(n, "passive_force_length_curve")?),
         },
+    })
+}
+
+fn de_groote(ctx: &Ctx, m: Node) -> Result<DeGrooteFregly2016, OsimError> {
+    let d = DeGrooteFregly2016::default();
+    let num = |tag: &str, default| number(ctx, m, tag, default);
+    Ok(DeGrooteFregly2016 {
+        fiber_damping: num("fiber_damping", d.fiber_damping)?,
+        passive_fiber_strain_at_one_norm_force: num(
+            "passive_fiber_strain_at_one_norm_force",
+            d.passive_fiber_strain_at_one_norm_force,
+        )?,
+        tendon_strain_at_one_norm_force: num(
+            "tendon_strain_at_one_norm_force",
+            d.tendon_strain_at_one_norm_force,
+        )?,
+        active_force_width_scale: num("active_force_width_scale", d.active_force_width_scale)?,
+        ignore_passive_fiber_force: flag(m, "ignore_passive_fiber_force", false),
+        rigid_tendon: flag(m, "ignore_tendon_compliance", false),
     })
 }
