@@ -184,35 +184,145 @@ fn ellipsoid_matches_brute_force() {
     println!("ellipsoid vs brute force: worst {worst:.1e}");
 }
 
+/// The global brute-force shortest path: strings seeded by bulges on 12
+/// sides around the segment a–b (each pushed out 3·`reach` at its middle),
+/// relaxed, the shortest kept. Independent of the solver's guesses.
+fn global_reference(
+    inside: &dyn Fn(&Vec3) -> f64,
+    project: &dyn Fn(&Vec3) -> Vec3,
+    a: Vec3,
+    b: Vec3,
+    reach: f64,
+) -> f64 {
+    let d = (b - a).normalize();
+    let e1 = d.cross(&Vec3::new(0.3, 0.5, 0.7)).normalize();
+    let e2 = d.cross(&e1);
+    let settings = Settings {
+        start_edges: 64,
+        ..common::DEFAULT_SETTINGS
+    };
+    (0..12)
+        .map(|k| {
+            let phi = std::f64::consts::TAU * k as f64 / 12.0;
+            let side = (e1 * phi.cos() + e2 * phi.sin()) * (3.0 * reach);
+            let seed: Vec<Vec3> = (1..32)
+                .map(|i| {
+                    let u = i as f64 / 32.0;
+                    a + (b - a) * u + side * (std::f64::consts::PI * u).sin()
+                })
+                .collect();
+            brute_force(inside, project, a, b, &seed, &settings).length
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 #[test]
-fn ellipsoid_hinted_side_matches_brute_force() {
-    // a hint on the far side: the path is held on that side (a constrained
-    // path, the local minimum of its homotopy class given by the seed)
+fn ellipsoid_hint_does_not_hold_the_path_on_a_side() {
+    // a hint on either side: the answer is the shortest path outside (the
+    // global brute force), the same for both; formerly a hint on the far
+    // side held the path there, the long way round
     let semi = Vec3::new(8.0, 5.0, 3.0) * MM;
     let (inside, project) = common::ellipsoid(semi);
     let (a, b) = (
         Vec3::new(20.0, 1.0, 1.0) * MM,
         Vec3::new(-15.0, 2.0, -1.0) * MM,
     );
+    let bf = global_reference(&inside, &project, a, b, semi.max());
     for hint in [
-        Vec3::new(0.0, 10.0, 0.0) * MM,
-        Vec3::new(0.0, -10.0, 0.0) * MM,
+        None,
+        Some(Vec3::new(0.0, 10.0, 0.0) * MM),
+        Some(Vec3::new(0.0, -10.0, 0.0) * MM),
     ] {
         let q = WrapQuery {
             a,
             b,
-            hint: Some(hint),
+            hint,
             warm: None,
         };
-        let w = wrap_ellipsoid(&semi, &q).unwrap();
-        assert!((w.enter + w.exit).dot(&hint) > 0.0, "on the hint's side");
-        let s = EllipsoidSurface { semi_axes: semi };
-        let bf = reference(&inside, &project, a, b, &contact_points(&s, semi.min(), &w));
+        let w = wrap_ellipsoid(&semi, &q).unwrap_or_else(|e| panic!("{hint:?}: {e}"));
         assert!(
             rel(w.length(&a, &b), bf) < 1e-7,
-            "{} vs {bf}",
+            "hint {hint:?}: {} vs brute force {bf}",
             w.length(&a, &b)
         );
+    }
+}
+
+#[test]
+fn ellipsoid_between_two_sides_of_a_tip_is_the_shortest() {
+    // ARMS/MoBL-ARMS ECRL over Elbow_PT_ECRL (wrist flexion 0, obstacle
+    // frame): a prolate ellipsoid, a close to it near the +z end; stable
+    // paths pass either side of the tip (brute force 0.18774 m and
+    // 0.18893 m) and the great circle the scaled segment passes leads
+    // between them, to a saddle (0.18903 m) the stability check refuses.
+    // Formerly: no stable path found (an error), or with the quadrant +x
+    // hint a path held the long way round (0.2337 m).
+    let semi = Vec3::new(0.018, 0.025, 0.035);
+    let (inside, project) = common::ellipsoid(semi);
+    let a = Vec3::new(
+        0.006932288277515387,
+        0.023739375351777118,
+        0.0210277301947894,
+    );
+    let b = Vec3::new(
+        -0.05850405255167796,
+        -0.1474419805389705,
+        0.013856873145596763,
+    );
+    let bf = global_reference(&inside, &project, a, b, semi.max());
+    for hint in [None, Some(Vec3::new(0.18, 0.0, 0.0))] {
+        let q = WrapQuery {
+            a,
+            b,
+            hint,
+            warm: None,
+        };
+        let w = wrap_ellipsoid(&semi, &q).unwrap_or_else(|e| panic!("{hint:?}: {e}"));
+        assert!(
+            rel(w.length(&a, &b), bf) < 1e-7,
+            "hint {hint:?}: {} vs brute force {bf}",
+            w.length(&a, &b)
+        );
+    }
+}
+
+#[test]
+fn ellipsoid_length_is_continuous_where_a_hinted_arc_switched() {
+    // b moves so that the segment passes the centre from the hint's side
+    // to the other: the shortest path's length is 1-Lipschitz in b,
+    // |ΔL| ≤ |Δb| (with equality only for a straight part along Δb). With
+    // the old hint semantics the path jumped to the long way round (ΔL of
+    // millimetres in a 0.05 mm step).
+    let hint = Some(Vec3::new(0.0, 50.0, 0.0) * MM);
+    let a = Vec3::new(20.0, 1.0, 0.5) * MM;
+    for semi in [
+        Vec3::new(8.0, 5.0, 3.0),
+        Vec3::new(5.0, 5.0, 5.0),
+        Vec3::new(4.0, 9.0, 6.0),
+    ] {
+        let semi = semi * MM;
+        let mut last: Option<(Vec3, f64)> = None;
+        for k in 0..=200 {
+            let b = Vec3::new(-18.0, 5.0 - 0.05 * k as f64, -0.7) * MM;
+            let q = WrapQuery {
+                a,
+                b,
+                hint,
+                warm: None,
+            };
+            let w = wrap_ellipsoid(&semi, &q).unwrap_or_else(|e| panic!("{semi:?} {k}: {e}"));
+            assert!(w.in_contact);
+            let l = w.length(&a, &b);
+            if let Some((b0, l0)) = last {
+                let db = (b - b0).norm();
+                assert!(
+                    (l - l0).abs() <= db * (1.0 + 1e-9),
+                    "{semi:?} step {k}: ΔL {:e} m for |Δb| {db:e} m",
+                    l - l0
+                );
+            }
+            last = Some((b, l));
+        }
     }
 }
 

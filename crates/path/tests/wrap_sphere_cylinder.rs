@@ -128,11 +128,6 @@ fn guide_around(a: Vec3, b: Vec3, rho: Real, sense: Real) -> Vec<Vec3> {
         .collect()
 }
 
-/// Coordinates in an orthonormal frame (e1, e2, e3).
-fn to_frame(p: &Vec3, e: &[Vec3; 3]) -> Vec3 {
-    Vec3::new(p.dot(&e[0]), p.dot(&e[1]), p.dot(&e[2]))
-}
-
 // ---------------------------------------------------------------- reference
 
 #[test]
@@ -251,55 +246,47 @@ fn sphere_great_circle_matches_brute_force() {
 }
 
 #[test]
-fn sphere_other_side_matches_planar_reference() {
-    // With a hint on the other side the arc goes the other way round the
-    // great circle. That path is a geodesic but not a local minimum in 3-D
-    // (it slides off the sphere sideways), so the reference is the same
-    // problem confined to the plane of a, b and the centre: a cylinder of
-    // the same radius whose axis is that plane's normal.
-    let mut worst: Real = 0.0;
+fn sphere_hint_does_not_take_the_long_way() {
+    // The long way round the great circle is a geodesic but not a local
+    // minimum in 3-D (the cable slides off sideways): with a hint on either
+    // side the answer is the near-side wrap of the closed form, exactly as
+    // without a hint. (A hint on the far side used to send the arc the long
+    // way, and the length jumped where the hint's side of the segment
+    // changed.)
     for (r, a, b) in sphere_cases(2, 5) {
         let d = b - a;
         let c = a + d * (-a.dot(&d) / d.norm_squared());
-        let n = a.cross(&b).normalize();
-        let e1 = a.normalize();
-        let frame = [e1, n.cross(&e1), n];
         let far_hint = -c.normalize() * (2.0 * r);
         let near_hint = c.normalize() * (2.0 * r) + d * 0.3;
-        let far = sphere_len(r, a, b, Some(far_hint));
-        let near = sphere_len(r, a, b, Some(near_hint));
-        assert_eq!(
-            near,
-            sphere_len(r, a, b, None),
-            "a hint on the segment's side changes nothing"
-        );
-        assert!(rel(far, circle_closed_form(r, a, b, true)) < 1e-14);
-        let (fa, fb) = (to_frame(&a, &frame), to_frame(&b, &frame));
-        let (fh, fc) = (to_frame(&far_hint, &frame), to_frame(&c, &frame));
-        let sense = if (fb - fa).xy().perp(&fh.xy()) > 0.0 {
-            -1.0
-        } else {
-            1.0
-        };
-        assert!((fb - fa).xy().perp(&fc.xy()) * (fb - fa).xy().perp(&fh.xy()) < 0.0);
-        let (f, p) = cylinder(r);
-        let settings = Settings {
-            start_edges: 128,
-            ..DEFAULT_SETTINGS
-        };
-        let bf = reference(
-            &f,
-            &p,
-            fa,
-            fb,
-            &guide_around(fa, fb, 1.3 * r, sense),
-            &settings,
-        );
-        let e = rel(far, bf.length);
-        worst = worst.max(e);
-        assert!(e < BF_TOL, "far side r {r}: {e:.2e}");
+        let free = sphere_len(r, a, b, None);
+        assert!(rel(free, circle_closed_form(r, a, b, false)) < 1e-14);
+        for hint in [far_hint, near_hint] {
+            assert_eq!(sphere_len(r, a, b, Some(hint)), free, "hint {hint:?}");
+        }
     }
-    println!("sphere far side vs planar brute force, worst rel. error {worst:.2e}");
+}
+
+#[test]
+fn sphere_length_is_continuous_as_the_segment_crosses_the_centre() {
+    // b moves so that the segment sweeps across the centre, a hint fixed on
+    // one side: the shortest path's length is 1-Lipschitz in b, |ΔL| ≤ |Δb|
+    let r = 0.005;
+    let hint = Some(Vec3::new(0.0, 0.05, 0.0));
+    let a = Vec3::new(0.02, 0.001, 0.0005);
+    let mut last: Option<(Vec3, Real)> = None;
+    for k in 0..=200 {
+        let b = Vec3::new(-0.018, 0.004 - 4e-5 * k as Real, -0.0007);
+        let l = sphere_len(r, a, b, hint);
+        if let Some((b0, l0)) = last {
+            let db = (b - b0).norm();
+            assert!(
+                (l - l0).abs() <= db * (1.0 + 1e-12),
+                "step {k}: ΔL {:e} m for |Δb| {db:e} m",
+                l - l0
+            );
+        }
+        last = Some((b, l));
+    }
 }
 
 #[test]

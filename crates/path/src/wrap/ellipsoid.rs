@@ -9,33 +9,38 @@
 //! * Contact: the segment a–b enters the open ellipsoid iff the scaled
 //!   segment enters the open unit ball, `min_{u∈[0,1]} |a' + u (b' − a')|
 //!   < 1` (exact, closed form).
-//! * Guess: the great-circle wrap of the scaled points over the unit
-//!   sphere ([`super::sphere::wrap_sphere`]); its tangent points, mapped
-//!   back (`x = s ⊙ x'`), lie on the ellipsoid with the straight parts
-//!   from `a` and `b` exactly tangent to it. Only the arc between them is
-//!   not a geodesic of the ellipsoid (an ellipse section), which Newton
-//!   corrects.
-//! * Side: the side hint `q.hint` is scaled the same way and passed to the
-//!   sphere, so it means what it means for a sphere (the path passes on
-//!   the hint's side of the centre), judged in the scaled coordinates. A
-//!   hinted path is a constrained one (it may not be a free local minimum:
-//!   the cable is held on that side).
-//! * Without a hint the path must be a stable local minimum (see
-//!   [`wrap_implicit`](super::geodesic::wrap_implicit)). Two cold starts
-//!   are solved and the shorter stable solution kept: the scaled sphere's,
-//!   and the surface point nearest the segment's deepest point with a
-//!   geodesic of zero length (the side of least deviation; on a flat
-//!   ellipsoid, over the nearer face where the sphere's plane may lead
-//!   round the rim, a path the cable would slide off). If neither gives a
-//!   stable path (a and b nearly opposite, where the great-circle plane is
-//!   ill-defined), the guesses from the six axis sides (±X, ±Y, ±Z hints to
-//!   the sphere) are tried and the shortest stable solution kept.
+//! * Guesses: a fan of planar sections ([`section_guesses`]): for 16
+//!   sides around the scaled segment, the tangent wrap round the circle in
+//!   which the plane through the segment on that side cuts the unit ball
+//!   (one of them is the scaled sphere's great circle), mapped back
+//!   (`x = s ⊙ x'`): the tangent points lie on the ellipsoid with the
+//!   straight parts from `a` and `b` exactly tangent to it; only the arc is
+//!   not a geodesic (an ellipse section), which Newton corrects. The
+//!   sections whose length is a local minimum over the fan (up to 3,
+//!   shortest first) are solved, and the surface point nearest the
+//!   segment's deepest point with a geodesic of zero length (on a flat
+//!   ellipsoid, over the nearer face).
+//! * The path must be a stable local minimum (see
+//!   [`wrap_implicit`](super::geodesic::wrap_implicit)), and the shortest
+//!   of the solutions is kept: the shortest path outside the ellipsoid,
+//!   whose length is continuous in `a` and `b` even where it changes sides
+//!   (round an elongated ellipsoid's tip, say, where two stable paths pass
+//!   either side and the great circle the segment passes leads between
+//!   them, to a saddle of the length, which is refused).
+//! * Side hint: a tie-break only. Of solutions equally short (to 1e-9 of
+//!   the smallest semi-axis) the one further towards the hint is kept; a
+//!   line through the centre takes its fan from the hint's side. A hint
+//!   does not hold the path on a side (as OpenSim's quadrant does): a
+//!   hinted side that stops being a local minimum would make the length
+//!   jump (the ARMS 4.3 flexors over the carpal ellipsoid did, by up to
+//!   25 mm), and a hinted long way round is not a path a cable stays on.
 
-use super::geodesic::wrap_implicit_checked;
-use super::sphere::wrap_sphere;
+use super::geodesic::wrap_implicit_collect;
+use super::sphere::{Vec2, circle_wrap, least_aligned_perpendicular};
 use super::{End, Wrap, WrapError, WrapQuery};
 use crate::shape::EllipsoidSurface;
-use digitus_math::Vec3;
+use digitus_math::{Real, Vec3};
+use std::f64::consts::TAU;
 
 /// Shortest path from `q.a` to `q.b` over the ellipsoid with semi-axes
 /// `semi_axes = (a, b, c)` [m] along local X, Y, Z, centred at the origin.
@@ -84,49 +89,124 @@ pub fn wrap_ellipsoid(semi_axes: &Vec3, q: &WrapQuery) -> Result<Wrap, WrapError
     let surface = EllipsoidSurface {
         semi_axes: *semi_axes,
     };
-    let sphere_guess = |hint: Option<Vec3>| {
-        let scaled = WrapQuery {
-            a,
-            b,
-            hint,
-            warm: None,
-        };
-        wrap_sphere(1.0, &scaled)
-            .ok()
-            .filter(|w| w.in_contact)
-            .map(|w| {
-                (
-                    w.enter.component_mul(semi_axes),
-                    w.exit.component_mul(semi_axes),
-                )
-            })
-    };
     let size = semi_axes.min();
-    if let Some(h) = q.hint {
-        let guess = sphere_guess(Some(h.component_div(semi_axes)));
-        return wrap_implicit_checked(&surface, size, q, &[guess], &|_| true);
+    let guesses = section_guesses(semi_axes, &a, &b, q.hint.as_ref());
+    let free = WrapQuery {
+        hint: None,
+        ..q.clone()
+    };
+    wrap_implicit_collect(
+        &surface,
+        size,
+        &free,
+        &guesses,
+        &|_| true,
+        q.hint.as_ref(),
+        &mut Vec::new(),
+    )
+}
+
+/// Sides of the fan of planar sections (every 22.5°).
+const FAN: usize = 16;
+/// Chords of a section's arc in its length estimate.
+const ARC_CHORDS: usize = 8;
+/// Most section guesses solved (the shortest local minima of the fan).
+const MAX_SECTIONS: usize = 3;
+
+/// Starting guesses: the planar sections of the fan whose length is a
+/// local minimum over the fan (shortest first, at most [`MAX_SECTIONS`]),
+/// then `None` (the surface point nearest the segment's deepest point).
+///
+/// In the scaled coordinates (`a`, `b`: the ends divided by the semi-axes)
+/// let `d` be the unit direction of the segment and `ĥ` the unit vector
+/// from the centre to the closest point of its line (for a line through
+/// the centre: normal to `d` towards the hint, else the coordinate axis
+/// least aligned with `d`). For each side `σ = ĥ cos φ + (d × ĥ) sin φ`,
+/// `φ = 2πk/FAN`, the plane through the line spanned by `d` and `σ` cuts
+/// the unit ball in a circle (centre `δν`, `ν = d × σ`, `δ = ν·a`, radius
+/// `√(1 − δ²)`, which the line crosses); the 2-D tangent wrap round that
+/// circle on the `σ` side of the line (`σ = ĥ`: the great circle the
+/// segment passes, the scaled sphere's wrap; `σ = −ĥ`: its long way), mapped
+/// back (`x = s ⊙ x'`), is a path outside the ellipsoid with both straight
+/// parts tangent to it (the map is affine) and a planar arc on it: an
+/// upper bound of the length of a nearby shortest path, estimated with
+/// [`ARC_CHORDS`] chords. Each local minimum of that length over the
+/// (cyclic) fan marks a side the shortest path may take: round either side
+/// of an elongated ellipsoid's tip, say, where the great circle the segment
+/// passes leads between them (a saddle of the length).
+fn section_guesses(
+    semi_axes: &Vec3,
+    a: &Vec3,
+    b: &Vec3,
+    hint: Option<&Vec3>,
+) -> Vec<Option<(Vec3, Vec3)>> {
+    let d = (b - a).normalize();
+    let c0 = a - d * a.dot(&d);
+    let h = c0.norm();
+    let from_hint = hint.and_then(|h| {
+        let h = h.component_div(semi_axes);
+        (h - d * h.dot(&d)).try_normalize(1e-12)
+    });
+    let hhat = if h > 1e-12 {
+        c0 / h
+    } else {
+        from_hint.unwrap_or_else(|| least_aligned_perpendicular(&d))
+    };
+    let e2 = d.cross(&hhat);
+    let real = |p: &Vec3| p.component_mul(semi_axes);
+    let (ar, br) = (real(a), real(b));
+    let sections: Vec<Option<(Real, Vec3, Vec3)>> = (0..FAN)
+        .map(|k| {
+            let phi = TAU * k as Real / FAN as Real;
+            let sigma = hhat * phi.cos() + e2 * phi.sin();
+            let nu = d.cross(&sigma);
+            let delta = nu.dot(a);
+            let rho = (1.0 - delta * delta).max(0.0).sqrt();
+            let centre = nu * delta;
+            let to2 = |p: &Vec3| Vec2::new((p - centre).dot(&d), (p - centre).dot(&sigma));
+            // travel along +d with the circle below (on the right): clockwise
+            let cw = circle_wrap(rho, &to2(a), &to2(b), -1.0);
+            if !(cw.theta > 0.0 && rho > 0.0) {
+                return None;
+            }
+            let at = |alpha: Real| real(&(centre + (d * alpha.cos() + sigma * alpha.sin()) * rho));
+            let start = cw.t1.y.atan2(cw.t1.x);
+            let mut arc = 0.0;
+            let mut prev = at(start);
+            let enter = prev;
+            for j in 1..=ARC_CHORDS {
+                let p = at(start - cw.theta * j as Real / ARC_CHORDS as Real);
+                arc += (p - prev).norm();
+                prev = p;
+            }
+            let length = (enter - ar).norm() + arc + (br - prev).norm();
+            length.is_finite().then_some((length, enter, prev))
+        })
+        .collect();
+    let len = |k: usize| sections[k % FAN].map_or(Real::INFINITY, |s| s.0);
+    let mut minima: Vec<(Real, Vec3, Vec3)> = (0..FAN)
+        .filter(|&k| {
+            let l = len(k);
+            l.is_finite() && l < len(k + FAN - 1) && l <= len(k + 1)
+        })
+        .filter_map(|k| sections[k])
+        .collect();
+    if minima.is_empty() {
+        // a flat fan (a sphere with a and b opposite): its shortest
+        minima.extend(
+            sections
+                .iter()
+                .flatten()
+                .min_by(|x, y| x.0.total_cmp(&y.0))
+                .copied(),
+        );
     }
-    // the scaled sphere's plane, and the surface point nearest the
-    // segment's deepest point (the side of least deviation: on a flat
-    // ellipsoid, over the nearer face)
-    match wrap_implicit_checked(&surface, size, q, &[sphere_guess(None), None], &|_| true) {
-        Err(e @ WrapError::NotConverged { .. }) => {
-            // neither is a stable path (a and b nearly opposite): try the
-            // planes of the six axis sides
-            let guesses: Vec<_> = (0..6)
-                .map(|k| {
-                    let mut h = Vec3::zeros();
-                    h[k / 2] = if k % 2 == 0 { 2.0 } else { -2.0 };
-                    sphere_guess(Some(h))
-                })
-                .filter(Option::is_some)
-                .collect();
-            let cold = WrapQuery {
-                warm: None,
-                ..q.clone()
-            };
-            wrap_implicit_checked(&surface, size, &cold, &guesses, &|_| true).map_err(|_| e)
-        }
-        r => r,
-    }
+    minima.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut guesses: Vec<Option<(Vec3, Vec3)>> = minima
+        .into_iter()
+        .take(MAX_SECTIONS)
+        .map(|(_, p, q)| Some((p, q)))
+        .collect();
+    guesses.push(None);
+    guesses
 }

@@ -147,6 +147,9 @@ const MAX_ITERATIONS: usize = 40;
 const MAX_SHIFT: Real = 1.0;
 /// Trust region: largest turn of the start direction per step [rad].
 const MAX_TURN: Real = 0.5;
+/// Solutions whose lengths differ by at most this (times `size`) are
+/// equally short: a side preference decides between them.
+const TIE: Real = 1e-9;
 /// An endpoint closer than this (times `size`) to the surface counts as on
 /// it (and is reported as inside: the straight part has no direction).
 const ON_SURFACE: Real = 1e-9;
@@ -278,10 +281,13 @@ pub(crate) fn wrap_implicit_checked<S: ImplicitSurface>(
     guesses: &[Option<(Vec3, Vec3)>],
     check: &dyn Fn(&Wrap) -> bool,
 ) -> Result<Wrap, WrapError> {
-    wrap_implicit_collect(surface, size, q, guesses, check, &mut Vec::new())
+    wrap_implicit_collect(surface, size, q, guesses, check, None, &mut Vec::new())
 }
 
-/// [`wrap_implicit_checked`], also collecting into `reentering` the
+/// [`wrap_implicit_checked`] with a side preference `prefer` (a point in
+/// the obstacle frame) among equally short solutions (lengths within
+/// 1e-9·size: the one whose `enter + exit` lies further towards it), also
+/// collecting into `reentering` the
 /// `(enter, exit)` of every converged solution from a cold start that was
 /// refused only because a straight part re-enters the obstacle (the single
 /// contact of a path that touches it twice: the starting split for
@@ -292,6 +298,7 @@ pub(crate) fn wrap_implicit_collect<S: ImplicitSurface>(
     q: &WrapQuery,
     guesses: &[Option<(Vec3, Vec3)>],
     check: &dyn Fn(&Wrap) -> bool,
+    prefer: Option<&Vec3>,
     reentering: &mut Vec<(Vec3, Vec3)>,
 ) -> Result<Wrap, WrapError> {
     let guess_points: Vec<Vec3> = guesses
@@ -323,9 +330,17 @@ pub(crate) fn wrap_implicit_collect<S: ImplicitSurface>(
             }
         })
     };
+    // shorter; or as short (within TIE·size) and further towards `prefer`
     let shorter = |w: &Wrap, than: &Option<Wrap>| {
-        than.as_ref()
-            .is_none_or(|b| w.length(&q.a, &q.b) < b.length(&q.a, &q.b))
+        than.as_ref().is_none_or(|b| {
+            let (lw, lb) = (w.length(&q.a, &q.b), b.length(&q.a, &q.b));
+            match prefer {
+                Some(h) if (lw - lb).abs() <= TIE * size => {
+                    h.dot(&(w.enter + w.exit)) > h.dot(&(b.enter + b.exit))
+                }
+                _ => lw < lb,
+            }
+        })
     };
     let mut best: Option<Wrap> = None;
     let mut pending: Vec<Config> = starts.iter().flatten().copied().collect();

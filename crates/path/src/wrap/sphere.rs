@@ -130,16 +130,15 @@ pub(super) fn check_finite(q: &WrapQuery) -> Result<(), WrapError> {
 ///   centre: `enter` = T₁, `exit` = T₂ (see the module doc),
 ///   `surface_length` = R θ \[m\], `wrap_angle` = θ \[rad\] (on a great circle
 ///   the arc angle is the turning of the path direction), `iterations` 0.
-///   Without a hint the arc is on the side the segment passes (the shorter
-///   wrap). With a hint, on the hint's side: the side of the line through
-///   the centre parallel to a → b, within that plane, on which the hint's
-///   projection lies (a hint on that line: as without). Judged against
-///   the centre rather than against the line a–b itself, so that a hint
-///   on the surface between the line and the centre still counts as that
-///   side.
+///   The arc is on the side the segment passes (the shorter wrap, the
+///   only stable one: a cable round the long way slides off), with or
+///   without a hint, so the length is continuous in a and b. (A hint used
+///   to choose the arc, which made the length jump where the hint's side
+///   of the segment changed.)
 /// * a, b and the centre collinear (|b⊥| ≤ 10⁻¹⁴ |b|, b⊥ the part of b
 ///   normal to a): every plane through the line is a solution; the plane
-///   containing the hint is taken (the arc passes the hint's side), else
+///   containing the hint is taken (the arc passes the hint's side: the
+///   hint's only effect on a sphere, a tie-break), else
 ///   the plane spanned by the line and the coordinate axis least aligned
 ///   with it, the arc passing on that axis' positive side.
 ///
@@ -170,13 +169,10 @@ pub fn wrap_sphere(radius: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let to2 = |p: &Vec3| Vec2::new(p.dot(&e1), p.dot(&e2));
     let (a2, b2) = (to2(&a), to2(&b));
     let near = if cross2(&a2, &b2) >= 0.0 { 1.0 } else { -1.0 };
-    let sense = if degenerate && q.hint.is_none() {
-        // through +e2: counter-clockwise from a (on +e1) to b (near −e1)
-        1.0
-    } else {
-        let h2 = q.hint.map(|h| to2(&h));
-        hint_sense(&a2, &b2, h2.as_ref(), near)
-    };
+    // the shorter arc, on the side the segment passes; collinear: through
+    // +e2 (the hint's side, if any), counter-clockwise from a (on +e1) to b
+    // (near −e1)
+    let sense = if degenerate { 1.0 } else { near };
     let cw = circle_wrap(r, &a2, &b2, sense);
     if cw.theta <= 0.0 {
         // touchdown to rounding: not in contact

@@ -128,7 +128,7 @@ pub fn wrap_torus(
         let guess = local_guess(big, r, phi, q, q.hint);
         let mut reentering = Vec::new();
         let mut single =
-            wrap_implicit_collect(&surface, r, q, &[guess], &|_| true, &mut reentering);
+            wrap_implicit_collect(&surface, r, q, &[guess], &|_| true, None, &mut reentering);
         if q.hint.is_none() {
             // the other way around the tube's cross-section, if the segment
             // passes near the tube's centre line or the first side fails
@@ -139,8 +139,15 @@ pub fn wrap_torus(
                 &sides(big, r, phi, &closest, q)[..],
             ) {
                 let guess = local_guess(big, r, phi, q, Some(*other));
-                let other =
-                    wrap_implicit_collect(&surface, r, q, &[guess], &|_| true, &mut reentering);
+                let other = wrap_implicit_collect(
+                    &surface,
+                    r,
+                    q,
+                    &[guess],
+                    &|_| true,
+                    None,
+                    &mut reentering,
+                );
                 single = shorter(&a, &b, single, other);
             }
         }
@@ -189,7 +196,15 @@ pub fn wrap_torus(
         ..q.clone()
     };
     let mut reentering = Vec::new();
-    let single = wrap_implicit_collect(&surface, r, &free, &[guess], &threads, &mut reentering);
+    let single = wrap_implicit_collect(
+        &surface,
+        r,
+        &free,
+        &[guess],
+        &threads,
+        None,
+        &mut reentering,
+    );
     // the split at the pivot only if no single contact threads the hole
     let pivot = pivot.filter(|_| single.is_err());
     let guesses = double_guesses(big, r, &free, None, pivot, &reentering);
