@@ -13,20 +13,33 @@ use digitus_math::function::Function;
 use digitus_model::{Bushing, CoordinateLimit, JointSpringDamper, SegmentFrame};
 use roxmltree::Node;
 
+/// A force with its element name and `appliesForce` switch.
+pub(crate) struct Tagged<T> {
+    pub(crate) name: String,
+    pub(crate) enabled: bool,
+    pub(crate) item: T,
+}
+
+fn tagged<T>(o: Node, item: T) -> Tagged<T> {
+    Tagged {
+        name: o.attribute("name").unwrap_or("").to_string(),
+        enabled: flag(o, "appliesForce", true),
+        item,
+    }
+}
+
 /// The passive forces found so far.
 #[derive(Default)]
 pub(crate) struct Forces {
-    pub(crate) limits: Vec<CoordinateLimit>,
-    pub(crate) bushings: Vec<Bushing>,
-    pub(crate) springs: Vec<JointSpringDamper>,
+    pub(crate) limits: Vec<Tagged<CoordinateLimit>>,
+    pub(crate) bushings: Vec<Tagged<Bushing>>,
+    pub(crate) springs: Vec<Tagged<JointSpringDamper>>,
 }
 
 /// What happened to a force element.
 pub(crate) enum Outcome {
-    /// Imported.
+    /// Imported (switched off if its `appliesForce` is false).
     Imported,
-    /// A supported class whose `appliesForce` is false.
-    Disabled,
     /// Not one of the classes this module reads.
     Unsupported,
 }
@@ -46,9 +59,6 @@ impl Forces {
             "CoordinateLimitForce" | "FunctionBasedBushingForce" | "SpringGeneralizedForce"
         ) {
             return Ok(Outcome::Unsupported);
-        }
-        if !flag(o, "appliesForce", true) {
-            return Ok(Outcome::Disabled);
         }
         let num = |tag: &str, default| number(ctx, o, tag, default);
         let coordinate = |spec: &SkeletonSpec| -> Result<(String, AxisMotion), OsimError> {
@@ -77,25 +87,31 @@ impl Forces {
                         "lower_limit exceeds upper_limit (OpenSim needs lower <= upper)",
                     ));
                 }
-                self.limits.push(CoordinateLimit {
-                    coordinate: name,
-                    range: [lower, upper],
-                    stiffness: [
-                        num("lower_stiffness", 1.0)? / w,
-                        num("upper_stiffness", 1.0)? / w,
-                    ],
-                    damping: num("damping", 0.001)? / w,
-                    transition: num("transition", 0.1)? * w,
-                });
+                self.limits.push(tagged(
+                    o,
+                    CoordinateLimit {
+                        coordinate: name,
+                        range: [lower, upper],
+                        stiffness: [
+                            num("lower_stiffness", 1.0)? / w,
+                            num("upper_stiffness", 1.0)? / w,
+                        ],
+                        damping: num("damping", 0.001)? / w,
+                        transition: num("transition", 0.1)? * w,
+                    },
+                ));
             }
             "SpringGeneralizedForce" => {
                 let (name, _) = coordinate(spec)?;
-                self.springs.push(JointSpringDamper {
-                    coordinate: name,
-                    stiffness: num("stiffness", 0.0)?,
-                    damping: num("viscosity", 0.0)?,
-                    rest: num("rest_length", 0.0)?,
-                });
+                self.springs.push(tagged(
+                    o,
+                    JointSpringDamper {
+                        coordinate: name,
+                        stiffness: num("stiffness", 0.0)?,
+                        damping: num("viscosity", 0.0)?,
+                        rest: num("rest_length", 0.0)?,
+                    },
+                ));
             }
             _ => {
                 let frame = |socket: &str| -> Result<SegmentFrame, OsimError> {
@@ -109,23 +125,26 @@ impl Forces {
                             .filter(|f| *f != Function::Constant { value: 0.0 })),
                     }
                 };
-                self.bushings.push(Bushing {
-                    name: o.attribute("name").unwrap_or("").to_string(),
-                    frame1: frame("socket_frame1")?,
-                    frame2: frame("socket_frame2")?,
-                    moment: [
-                        f("m_x_theta_x_function")?,
-                        f("m_y_theta_y_function")?,
-                        f("m_z_theta_z_function")?,
-                    ],
-                    force: [
-                        f("f_x_delta_x_function")?,
-                        f("f_y_delta_y_function")?,
-                        f("f_z_delta_z_function")?,
-                    ],
-                    rotational_damping: vec3(ctx, o, "rotational_damping")?,
-                    translational_damping: vec3(ctx, o, "translational_damping")?,
-                });
+                self.bushings.push(tagged(
+                    o,
+                    Bushing {
+                        name: o.attribute("name").unwrap_or("").to_string(),
+                        frame1: frame("socket_frame1")?,
+                        frame2: frame("socket_frame2")?,
+                        moment: [
+                            f("m_x_theta_x_function")?,
+                            f("m_y_theta_y_function")?,
+                            f("m_z_theta_z_function")?,
+                        ],
+                        force: [
+                            f("f_x_delta_x_function")?,
+                            f("f_y_delta_y_function")?,
+                            f("f_z_delta_z_function")?,
+                        ],
+                        rotational_damping: vec3(ctx, o, "rotational_damping")?,
+                        translational_damping: vec3(ctx, o, "translational_damping")?,
+                    },
+                ));
             }
         }
         Ok(Outcome::Imported)

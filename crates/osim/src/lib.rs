@@ -35,8 +35,11 @@ use roxmltree::{Document, Node};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+mod export;
 mod forces;
 mod hill;
+
+pub use export::{Export, ExportItem, INFINITE_CYLINDER_LENGTH, export, export_file};
 
 /// Something of the .osim file that the import did not turn into the model.
 #[derive(Clone, Debug, PartialEq)]
@@ -330,6 +333,9 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         name: ground.clone(),
         mass: MassSpec::None,
     });
+    if let Some(g) = child(model_node, "Ground") {
+        wrap_objects(&ctx, g, &ground, &mut obstacles, &mut report)?;
+    }
     if let Some(set) = child(model_node, "BodySet").and_then(|s| child(s, "objects")) {
         for b in elements(set).filter(|b| b.tag_name().name() == "Body") {
             let bname = b
@@ -372,20 +378,7 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
                 name: bname.to_string(),
                 mass: m,
             });
-            if let Some(w) = child(b, "WrapObjectSet").and_then(|s| child(s, "objects")) {
-                for o in elements(w) {
-                    match wrap_object(&ctx, o, bname)? {
-                        Some(def) => obstacles.push(def),
-                        None => report.push(ReportItem {
-                            element: o.tag_name().name().into(),
-                            name: o.attribute("name").unwrap_or("").into(),
-                            line: ctx.line(o),
-                            note: format!("inactive wrap object on body '{bname}': left out"),
-                            mechanics: false,
-                        }),
-                    }
-                }
-            }
+            wrap_objects(&ctx, b, bname, &mut obstacles, &mut report)?;
         }
     }
 
@@ -411,16 +404,7 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
                 });
                 continue;
             }
-            if !flag(c, "isEnforced", true) {
-                report.push(ReportItem {
-                    element: "CoordinateCouplerConstraint".into(),
-                    name: cname,
-                    line: ctx.line(c),
-                    note: "not enforced in the file: left out".into(),
-                    mechanics: false,
-                });
-                continue;
-            }
+            let enabled = flag(c, "isEnforced", true);
             let independent = text(c, "independent_coordinate_names").unwrap_or("");
             if independent.split_whitespace().count() != 1 {
                 return Err(ctx.fail(
@@ -436,11 +420,15 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
                     .ok_or_else(|| ctx.fail(c, "needs <coupled_coordinates_function>"))?,
             )?;
             let scale = number(&ctx, c, "scale_factor", 1.0)?;
-            couplers.push(CouplerSpec {
-                name: cname,
-                dependent: dependent.to_string(),
-                independent: independent.trim().to_string(),
-                function: f.scaled(scale),
+            couplers.push(forces::Tagged {
+                name: cname.clone(),
+                enabled,
+                item: CouplerSpec {
+                    name: cname,
+                    dependent: dependent.to_string(),
+                    independent: independent.trim().to_string(),
+                    function: f.scaled(scale),
+                },
             });
         }
     }
@@ -481,18 +469,15 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
     let mut forces = forces::Forces::default();
     if let Some(set) = child(model_node, "ForceSet").and_then(|s| child(s, "objects")) {
         for o in elements(set).filter(|o| child(*o, "GeometryPath").is_none()) {
-            let note = match forces.import(&ctx, o, &ground, &spec)? {
-                forces::Outcome::Imported => continue,
-                forces::Outcome::Disabled => "appliesForce is false: left out",
-                forces::Outcome::Unsupported => "ForceSet element not imported",
-            };
-            report.push(ReportItem {
-                element: o.tag_name().name().into(),
-                name: o.attribute("name").unwrap_or("").into(),
-                line: ctx.line(o),
-                note: note.into(),
-                mechanics: note.starts_with("ForceSet"),
-            });
+            if let forces::Outcome::Unsupported = forces.import(&ctx, o, &ground, &spec)? {
+                report.push(ReportItem {
+                    element: o.tag_name().name().into(),
+                    name: o.attribute("name").unwrap_or("").into(),
+                    line: ctx.line(o),
+                    note: "ForceSet element not imported".into(),
+                    mechanics: true,
+                });
+            }
         }
     }
 
@@ -545,35 +530,48 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         enabled: g.norm() > 0.0,
         kind: MechanismKind::Gravity(Gravity::Vector(g)),
     });
-    if !couplers.is_empty() {
-        mechanisms.push(Mechanism {
-            name: "osim_couplers".into(),
-            enabled: true,
-            kind: MechanismKind::CoordinateCoupling(couplers),
-        });
-    }
-    for (name, kind) in [
-        (
-            "osim_springs",
-            MechanismKind::JointViscoelastic(forces.springs),
-        ),
-        ("osim_limits", MechanismKind::CoordinateLimit(forces.limits)),
-        ("osim_bushings", MechanismKind::Bushing(forces.bushings)),
-    ] {
-        let empty = match &kind {
-            MechanismKind::JointViscoelastic(l) => l.is_empty(),
-            MechanismKind::CoordinateLimit(l) => l.is_empty(),
-            MechanismKind::Bushing(l) => l.is_empty(),
-            _ => false,
-        };
-        if !empty {
+    // mechanisms by ObjectGroup (default names without one), switched off
+    // where the file does not enforce or apply them
+    let constraint_groups = groups(child(model_node, "ConstraintSet"));
+    let force_groups = groups(child(model_node, "ForceSet"));
+    let mut add = |list: Vec<(String, bool, MechanismKind)>| {
+        for (name, enabled, kind) in list {
+            let name = if mechanisms.iter().any(|m: &Mechanism| m.name == name) {
+                format!("{name}_{}", kind.keyword())
+            } else {
+                name
+            };
             mechanisms.push(Mechanism {
-                name: name.into(),
-                enabled: true,
+                name,
+                enabled,
                 kind,
             });
         }
-    }
+    };
+    add(grouped(
+        couplers,
+        &constraint_groups,
+        "osim_couplers",
+        MechanismKind::CoordinateCoupling,
+    ));
+    add(grouped(
+        forces.springs,
+        &force_groups,
+        "osim_springs",
+        MechanismKind::JointViscoelastic,
+    ));
+    add(grouped(
+        forces.limits,
+        &force_groups,
+        "osim_limits",
+        MechanismKind::CoordinateLimit,
+    ));
+    add(grouped(
+        forces.bushings,
+        &force_groups,
+        "osim_bushings",
+        MechanismKind::Bushing,
+    ));
     let mut model = Model {
         name,
         subject: None,
@@ -597,6 +595,90 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         error: Box::new(e),
     })?;
     Ok(Import { model, report })
+}
+
+/// Member name → the first `ObjectGroup` of a set that lists it.
+fn groups(set: Option<Node>) -> HashMap<String, String> {
+    let mut out = HashMap::new();
+    if let Some(g) = set.and_then(|s| child(s, "groups")) {
+        for og in elements(g).filter(|o| o.tag_name().name() == "ObjectGroup") {
+            let name = og.attribute("name").unwrap_or("").trim();
+            if name.is_empty() {
+                continue;
+            }
+            for m in text(og, "members").unwrap_or("").split_whitespace() {
+                out.entry(m.to_string()).or_insert_with(|| name.to_string());
+            }
+        }
+    }
+    out
+}
+
+/// Elements of one kind as mechanisms: one per group (or `default` for
+/// those in none) and switch; a group whose members are partly switched
+/// off gives `NAME` and `NAME_disabled`. In order of first appearance.
+fn grouped<T>(
+    items: Vec<forces::Tagged<T>>,
+    groups: &HashMap<String, String>,
+    default: &str,
+    kind: fn(Vec<T>) -> MechanismKind,
+) -> Vec<(String, bool, MechanismKind)> {
+    let group_of = |t: &forces::Tagged<T>| {
+        groups
+            .get(&t.name)
+            .cloned()
+            .unwrap_or_else(|| default.to_string())
+    };
+    let mut mixed: HashMap<String, (bool, bool)> = HashMap::new();
+    for t in &items {
+        let e = mixed.entry(group_of(t)).or_default();
+        if t.enabled {
+            e.0 = true;
+        } else {
+            e.1 = true;
+        }
+    }
+    let mut out: Vec<(String, bool, Vec<T>)> = Vec::new();
+    for t in items {
+        let g = group_of(&t);
+        let name = match mixed.get(&g) {
+            Some((true, true)) if !t.enabled => format!("{g}_disabled"),
+            _ => g,
+        };
+        match out.iter_mut().find(|(n, _, _)| *n == name) {
+            Some((_, _, list)) => list.push(t.item),
+            None => out.push((name, t.enabled, vec![t.item])),
+        }
+    }
+    out.into_iter()
+        .map(|(n, e, list)| (n, e, kind(list)))
+        .collect()
+}
+
+/// The wrap objects of a body (or of Ground) as obstacles; inactive ones
+/// are reported.
+fn wrap_objects(
+    ctx: &Ctx,
+    b: Node,
+    bname: &str,
+    obstacles: &mut Vec<ObstacleDef>,
+    report: &mut Vec<ReportItem>,
+) -> Result<(), OsimError> {
+    if let Some(w) = child(b, "WrapObjectSet").and_then(|s| child(s, "objects")) {
+        for o in elements(w) {
+            match wrap_object(ctx, o, bname)? {
+                Some(def) => obstacles.push(def),
+                None => report.push(ReportItem {
+                    element: o.tag_name().name().into(),
+                    name: o.attribute("name").unwrap_or("").into(),
+                    line: ctx.line(o),
+                    note: format!("inactive wrap object on body '{bname}': left out"),
+                    mechanics: false,
+                }),
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The frame a joint socket names: (segment, pose in the segment).

@@ -205,10 +205,7 @@ fn passive_forces_and_muscle_parameters_are_imported() {
     // inside the limits: bushing and spring only
     let t = tau(0.2, 0.5, 0.3, -1.0);
     assert!((t[0] - (-0.7 * 0.2 - 0.02 * 0.5)).abs() < 1e-12, "{t:?}");
-    assert!(
-        (t[1] - (-4.0 * (0.3 - 0.1) - 0.3 * -1.0)).abs() < 1e-12,
-        "{t:?}"
-    );
+    assert!((t[1] - (-4.0 * (0.3 - 0.1) + 0.3)).abs() < 1e-12, "{t:?}");
     // beyond upper limit + transition: −(2/deg)(q − 30°) − (0.5/deg) q̇
     let q1 = 40.0 * deg;
     let t = tau(q1, 0.1, 0.1, 0.0);
