@@ -249,3 +249,153 @@ fn arms_muscle_paths_evaluate_at_the_default_posture() {
     eprintln!("failed: {failed:#?}");
     assert!(failed.is_empty(), "{failed:#?}");
 }
+
+/// Export each shared model to .osim and import it again: at 100 random
+/// postures within the coordinate ranges every muscle's length and moment
+/// arms, and the passive forces, equal the original's to 1e-9 (postures
+/// where the original evaluation fails are skipped and counted; most must
+/// succeed), and the Hill parameters compare equal.
+#[test]
+fn shared_models_round_trip_through_osim_export() {
+    use rand::{Rng, SeedableRng};
+    let dir = shared();
+    for (k, file) in [
+        "models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim",
+        "models/mobl-arms-4.1/MOBL_ARMS_41.osim",
+        "models/gonzalez-1997-wrist/wrist.osim",
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let started = std::time::Instant::now();
+        let imp = digitus_osim::import_file(&dir.join(file)).unwrap_or_else(|e| panic!("{e}"));
+        let m = imp.model;
+        let e = digitus_osim::export(&m).unwrap_or_else(|e| panic!("{file}: export: {e}"));
+        let back = digitus_osim::import(&e.xml, None)
+            .unwrap_or_else(|err| panic!("{file}: re-import: {err}"))
+            .model;
+        assert!(!e.is_partial(), "{file}: {:#?}", e.report);
+        // the same Hill parameters, points and wraps, bit for bit
+        assert_eq!(m.muscles.len(), back.muscles.len(), "{file}");
+        for (a, b) in m.muscles.iter().zip(&back.muscles) {
+            assert_eq!(a, b, "{file}: muscle {}", a.name);
+        }
+        // obstacles: equal, their frames through X-Y-Z angles to rounding
+        assert_eq!(m.obstacles.len(), back.obstacles.len(), "{file}");
+        for (a, b) in m.obstacles.iter().zip(&back.obstacles) {
+            assert_eq!(
+                (
+                    &a.name,
+                    &a.segment,
+                    &a.shape,
+                    &a.hint,
+                    a.skip_when_end_inside
+                ),
+                (
+                    &b.name,
+                    &b.segment,
+                    &b.shape,
+                    &b.hint,
+                    b.skip_when_end_inside
+                ),
+                "{file}"
+            );
+            let d = (a.frame.translation.vector - b.frame.translation.vector)
+                .norm()
+                .max(a.frame.rotation.angle_to(&b.frame.rotation));
+            assert!(
+                d < 1e-14,
+                "{file}: obstacle {}: frame differs by {d:e}",
+                a.name
+            );
+        }
+        let (ca, cb) = (
+            m.compile().unwrap_or_else(|e| panic!("{e}")),
+            back.compile().unwrap_or_else(|e| panic!("{e}")),
+        );
+        let (sa, sb) = (&ca.skeleton, &cb.skeleton);
+        let to_b: Vec<usize> = sa
+            .coordinates()
+            .iter()
+            .map(|c| {
+                sb.coordinate(&c.name)
+                    .unwrap_or_else(|| panic!("{file}: coordinate {} lost", c.name))
+                    .index()
+            })
+            .collect();
+        let map = |v: &[f64]| {
+            let mut out = vec![0.0; sb.n_coordinates()];
+            for (i, x) in v.iter().enumerate() {
+                out[to_b[i]] = *x;
+            }
+            out
+        };
+        assert_eq!(ca.gravity, cb.gravity, "{file}");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x05e1_1000 + k as u64);
+        let (mut worst_len, mut worst_arm, mut worst_pose, mut worst_passive) =
+            (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut evaluated, mut failed) = (0usize, 0usize);
+        for _ in 0..100 {
+            let mut qa: Vec<f64> = sa
+                .coordinates()
+                .iter()
+                .map(|c| rng.random_range(c.range[0]..=c.range[1]))
+                .collect();
+            sa.apply_couplers(&mut qa);
+            let qdot: Vec<f64> = qa.iter().map(|_| rng.random_range(-2.0..2.0)).collect();
+            let qb = map(&qa);
+            let (pa, pb) = (
+                sa.poses(&qa).unwrap_or_else(|e| panic!("{e}")),
+                sb.poses(&qb).unwrap_or_else(|e| panic!("{e}")),
+            );
+            for (i, s) in sa.segments().iter().enumerate() {
+                let j = sb.segment(&s.name).unwrap_or_else(|| panic!("{}", s.name));
+                let (xa, xb) = (
+                    sa.segment_pose(&pa, digitus_body::SegmentIndex(i)),
+                    sb.segment_pose(&pb, j),
+                );
+                worst_pose = worst_pose
+                    .max((xa.translation.vector - xb.translation.vector).norm())
+                    .max(xa.rotation.angle_to(&xb.rotation));
+            }
+            let (fa, fb) = (
+                ca.passive_forces(&qa, &qdot)
+                    .unwrap_or_else(|e| panic!("{e}")),
+                cb.passive_forces(&qb, &map(&qdot))
+                    .unwrap_or_else(|e| panic!("{e}")),
+            );
+            for (i, f) in fa.iter().enumerate() {
+                worst_passive = worst_passive.max((f - fb[to_b[i]]).abs() / f.abs().max(1.0));
+            }
+            for i in 0..ca.muscles.len() {
+                let Ok(ga) = ca.muscle_geometry(&pa, i) else {
+                    failed += 1;
+                    continue;
+                };
+                let gb = cb.muscle_geometry(&pb, i).unwrap_or_else(|e| {
+                    panic!(
+                        "{file}: {}: the original evaluates, the re-import not: {e}",
+                        ca.muscles[i].name
+                    )
+                });
+                evaluated += 1;
+                worst_len = worst_len.max((ga.length - gb.length).abs());
+                for (c, r) in ga.moment_arms.iter().enumerate() {
+                    worst_arm = worst_arm.max((r - gb.moment_arms[to_b[c]]).abs());
+                }
+            }
+        }
+        eprintln!(
+            "{file}: {} report items; {evaluated} muscle evaluations compared, {failed} failed in the original; max |ΔL| {worst_len:.2e} m, |Δr| {worst_arm:.2e} m, pose {worst_pose:.2e}, passive (relative) {worst_passive:.2e}; {:.1} s",
+            e.report.len(),
+            started.elapsed().as_secs_f64()
+        );
+        assert!(worst_len <= 1e-9 && worst_arm <= 1e-9, "{file}");
+        assert!(worst_pose <= 1e-9 && worst_passive <= 1e-9, "{file}");
+        assert!(
+            evaluated >= 9 * (evaluated + failed) / 10,
+            "{file}: {failed} of {} evaluations failed",
+            evaluated + failed
+        );
+    }
+}
