@@ -9,17 +9,17 @@
 //! * Contact: the segment a–b enters the open ellipsoid iff the scaled
 //!   segment enters the open unit ball, `min_{u∈[0,1]} |a' + u (b' − a')|
 //!   < 1` (exact, closed form).
-//! * Guesses: a fan of planar sections ([`section_guesses`]): for 16
-//!   sides around the scaled segment, the tangent wrap round the circle in
-//!   which the plane through the segment on that side cuts the unit ball
-//!   (one of them is the scaled sphere's great circle), mapped back
-//!   (`x = s ⊙ x'`): the tangent points lie on the ellipsoid with the
+//! * Guesses: a fan of planar sections ([`section_guesses`]): for sides
+//!   every 22.5° around the scaled segment (half round, on its side; all
+//!   round for a segment near the centre), the tangent wrap round the
+//!   circle in which the plane through the segment on that side cuts the
+//!   unit ball (one of them is the scaled sphere's great circle), mapped
+//!   back (`x = s ⊙ x'`): the tangent points lie on the ellipsoid with the
 //!   straight parts from `a` and `b` exactly tangent to it; only the arc is
 //!   not a geodesic (an ellipse section), which Newton corrects. The
 //!   sections whose length is a local minimum over the fan (up to 3,
-//!   shortest first) are solved, and the surface point nearest the
-//!   segment's deepest point with a geodesic of zero length (on a flat
-//!   ellipsoid, over the nearer face).
+//!   shortest first) are solved; if none converges, the surface point
+//!   nearest the segment's deepest point with a geodesic of zero length.
 //! * The path must be a stable local minimum (see
 //!   [`wrap_implicit`](super::geodesic::wrap_implicit)), and the shortest
 //!   of the solutions is kept: the shortest path outside the ellipsoid,
@@ -95,45 +95,53 @@ pub fn wrap_ellipsoid(semi_axes: &Vec3, q: &WrapQuery) -> Result<Wrap, WrapError
         hint: None,
         ..q.clone()
     };
-    wrap_implicit_collect(
-        &surface,
-        size,
-        &free,
-        &guesses,
-        &|_| true,
-        q.hint.as_ref(),
-        &mut Vec::new(),
-    )
+    let solve = |guesses: &[Option<(Vec3, Vec3)>]| {
+        wrap_implicit_collect(
+            &surface,
+            size,
+            &free,
+            guesses,
+            &|_| true,
+            q.hint.as_ref(),
+            &mut Vec::new(),
+        )
+    };
+    solve(&guesses).or_else(|e| solve(&[None]).map_err(|_| e))
 }
 
 /// Sides of the fan of planar sections (every 22.5°).
 const FAN: usize = 16;
 /// Chords of a section's arc in its length estimate.
 const ARC_CHORDS: usize = 8;
+/// Depth of the segment's closest approach to the centre (scaled units: 0
+/// at the centre, 1 at the surface) below which the fan goes all round;
+/// above it, half round on the segment's side (from one side, through the
+/// great circle the segment passes, to the other side: never the long way).
+const FULL_FAN_DEPTH: Real = 0.05;
 /// Most section guesses solved (the shortest local minima of the fan).
 const MAX_SECTIONS: usize = 3;
 
 /// Starting guesses: the planar sections of the fan whose length is a
-/// local minimum over the fan (shortest first, at most [`MAX_SECTIONS`]),
-/// then `None` (the surface point nearest the segment's deepest point).
+/// local minimum over the fan (shortest first, at most [`MAX_SECTIONS`]).
 ///
 /// In the scaled coordinates (`a`, `b`: the ends divided by the semi-axes)
 /// let `d` be the unit direction of the segment and `ĥ` the unit vector
 /// from the centre to the closest point of its line (for a line through
 /// the centre: normal to `d` towards the hint, else the coordinate axis
 /// least aligned with `d`). For each side `σ = ĥ cos φ + (d × ĥ) sin φ`,
-/// `φ = 2πk/FAN`, the plane through the line spanned by `d` and `σ` cuts
-/// the unit ball in a circle (centre `δν`, `ν = d × σ`, `δ = ν·a`, radius
-/// `√(1 − δ²)`, which the line crosses); the 2-D tangent wrap round that
-/// circle on the `σ` side of the line (`σ = ĥ`: the great circle the
-/// segment passes, the scaled sphere's wrap; `σ = −ĥ`: its long way), mapped
-/// back (`x = s ⊙ x'`), is a path outside the ellipsoid with both straight
-/// parts tangent to it (the map is affine) and a planar arc on it: an
-/// upper bound of the length of a nearby shortest path, estimated with
-/// [`ARC_CHORDS`] chords. Each local minimum of that length over the
-/// (cyclic) fan marks a side the shortest path may take: round either side
-/// of an elongated ellipsoid's tip, say, where the great circle the segment
-/// passes leads between them (a saddle of the length).
+/// `φ = 2πk/FAN` with `|φ| ≤ π/2` (all round if the line passes within
+/// [`FULL_FAN_DEPTH`] of the centre), the plane through the line spanned by
+/// `d` and `σ` cuts the unit ball in a circle (centre `δν`, `ν = d × σ`,
+/// `δ = ν·a`, radius `√(1 − δ²)`, which the line crosses); the 2-D
+/// tangent wrap round that circle on the `σ` side of the line (`σ = ĥ`:
+/// the great circle the segment passes, the scaled sphere's wrap; `σ =
+/// −ĥ`: its long way), mapped back (`x = s ⊙ x'`), is a path outside the
+/// ellipsoid with both straight parts tangent to it (the map is affine)
+/// and a planar arc on it: an upper bound of the length of a nearby
+/// shortest path, estimated with [`ARC_CHORDS`] chords. Each local minimum
+/// of that length over the fan marks a side the shortest path may take:
+/// round either side of an elongated ellipsoid's tip, say, where the great
+/// circle the segment passes leads between them (a saddle of the length).
 fn section_guesses(
     semi_axes: &Vec3,
     a: &Vec3,
@@ -155,9 +163,17 @@ fn section_guesses(
     let e2 = d.cross(&hhat);
     let real = |p: &Vec3| p.component_mul(semi_axes);
     let (ar, br) = (real(a), real(b));
-    let sections: Vec<Option<(Real, Vec3, Vec3)>> = (0..FAN)
+    // the half fan on the segment's side, or all round for a segment near
+    // the centre (where the near side is ill-defined)
+    let full = h < FULL_FAN_DEPTH;
+    let count = if full { FAN } else { FAN / 2 + 1 };
+    let sections: Vec<Option<(Real, Vec3, Vec3)>> = (0..count)
         .map(|k| {
-            let phi = TAU * k as Real / FAN as Real;
+            let phi = if full {
+                TAU * k as Real / FAN as Real
+            } else {
+                TAU * (k as Real / FAN as Real - 0.25)
+            };
             let sigma = hhat * phi.cos() + e2 * phi.sin();
             let nu = d.cross(&sigma);
             let delta = nu.dot(a);
@@ -183,11 +199,23 @@ fn section_guesses(
             length.is_finite().then_some((length, enter, prev))
         })
         .collect();
-    let len = |k: usize| sections[k % FAN].map_or(Real::INFINITY, |s| s.0);
-    let mut minima: Vec<(Real, Vec3, Vec3)> = (0..FAN)
+    let len = |k: usize| sections[k].map_or(Real::INFINITY, |s| s.0);
+    let (before, after): (Vec<Real>, Vec<Real>) = if full {
+        (
+            (0..count).map(|k| len((k + count - 1) % count)).collect(),
+            (0..count).map(|k| len((k + 1) % count)).collect(),
+        )
+    } else {
+        let at = |k: Option<usize>| k.filter(|&k| k < count).map_or(Real::INFINITY, len);
+        (
+            (0..count).map(|k| at(k.checked_sub(1))).collect(),
+            (0..count).map(|k| at(Some(k + 1))).collect(),
+        )
+    };
+    let mut minima: Vec<(Real, Vec3, Vec3)> = (0..count)
         .filter(|&k| {
             let l = len(k);
-            l.is_finite() && l < len(k + FAN - 1) && l <= len(k + 1)
+            l.is_finite() && l < before[k] && l <= after[k]
         })
         .filter_map(|k| sections[k])
         .collect();
@@ -202,11 +230,9 @@ fn section_guesses(
         );
     }
     minima.sort_by(|x, y| x.0.total_cmp(&y.0));
-    let mut guesses: Vec<Option<(Vec3, Vec3)>> = minima
+    minima
         .into_iter()
         .take(MAX_SECTIONS)
         .map(|(_, p, q)| Some((p, q)))
-        .collect();
-    guesses.push(None);
-    guesses
+        .collect()
 }
