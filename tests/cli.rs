@@ -399,3 +399,93 @@ fn import_osim_reports_and_refuses_partial_imports() {
     assert!(out.exists());
     json(&["kinematics", "--model", &o, "--json"]);
 }
+
+/// export-osim writes the default hand as .osim that loads again as
+/// --model with the same kinematics; an export that cannot hold something
+/// mechanical (a lumbrical on a tendon) is refused without --allow-partial.
+#[test]
+fn export_osim_round_trip_through_the_cli_keeps_kinematics() {
+    use digitus_model::muscle::{MuscleDef, PointDef, PointDefKind, TendonOrigin};
+    let d = temp_dir("export-osim");
+    let osim = d.join("hand.osim");
+    let o = osim.to_string_lossy().to_string();
+    let out = digitus(&["export-osim", "--help"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("--allow-partial"));
+    let r = json(&["export-osim", "--out", &o, "--json"]);
+    assert_eq!(r["partial"], false, "{r}");
+    // the forearm (the root) is a body welded to OpenSim's ground
+    assert_eq!(r["bodies"], 21, "{r}");
+    let set = [
+        "--set",
+        "mcp2_flex=40",
+        "--set",
+        "pip3_flex=60",
+        "--set",
+        "cmc1_abd=10",
+    ];
+    let mut a = vec!["kinematics", "--json"];
+    a.extend(set);
+    let mut b = vec!["kinematics", "--json", "--model", &o];
+    b.extend(set);
+    let (va, vb) = (json(&a), json(&b));
+    for (name, p) in va["frames"].as_object().unwrap_or_else(|| panic!("frames")) {
+        for k in 0..3 {
+            let x = p[k].as_f64().unwrap_or(f64::NAN);
+            let y = vb["frames"][name][k].as_f64().unwrap_or(f64::NAN);
+            assert!((x - y).abs() < 1e-12, "{name}[{k}]: {x} vs {y}");
+        }
+    }
+    // a lumbrical on the FDP tendon has no OpenSim equivalent
+    let mut m = digitus_model::hand::default_hand();
+    let point = |segment: &str, x: f64| PointDef {
+        segment: segment.into(),
+        position: nalgebra::Vector3::new(x, -0.01, 0.0),
+        kind: PointDefKind::Fixed,
+    };
+    m.muscles = vec![
+        MuscleDef {
+            name: "FDP2".into(),
+            points: vec![point("carpals", 0.01), point("distal2", 0.004)],
+            wraps: Vec::new(),
+            origin_on: None,
+            hill: None,
+        },
+        MuscleDef {
+            name: "LU2".into(),
+            points: vec![point("carpals", 0.01), point("proximal2", -0.004)],
+            wraps: Vec::new(),
+            origin_on: Some(TendonOrigin {
+                muscle: "FDP2".into(),
+                distal_length: 0.05,
+            }),
+            hill: None,
+        },
+    ];
+    let toml = d.join("lumbrical.toml");
+    digitus_model::file::write(&m, &toml).unwrap_or_else(|e| panic!("{e}"));
+    let t = toml.to_string_lossy().to_string();
+    let lossy = d.join("lumbrical.osim");
+    let l = lossy.to_string_lossy().to_string();
+    fails_with(
+        &["export-osim", "--model", &t, "--out", &l],
+        "--allow-partial",
+    );
+    assert!(!lossy.exists(), "nothing written when refused");
+    let r = json(&[
+        "export-osim",
+        "--model",
+        &t,
+        "--out",
+        &l,
+        "--allow-partial",
+        "--json",
+    ]);
+    assert_eq!(r["partial"], true);
+    assert!(
+        r["report"].as_array().is_some_and(|a| a
+            .iter()
+            .any(|x| x["name"] == "LU2" && x["mechanics"] == true)),
+        "{r}"
+    );
+    assert!(lossy.exists());
+}

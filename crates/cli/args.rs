@@ -77,6 +77,25 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write the model as an OpenSim 4 model (.osim): bodies, joints,
+    /// coordinates, couplers, muscles with their paths, wrap objects and
+    /// Hill models, passive forces, gravity, markers; prints the export
+    /// report of what OpenSim cannot hold exactly.
+    ExportOsim {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The .osim file to write.
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+        /// Accept an export that cannot hold elements which change the
+        /// mechanics (they are listed in the report).
+        #[arg(long)]
+        allow_partial: bool,
+        /// Print the report as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Muscle-tendon length and moment arms over a coordinate sweep: the
     /// analytic moment arm r = −dL/dq and the tendon-excursion moment arm
     /// (An et al. 1983: differences of length over angle), in mm.

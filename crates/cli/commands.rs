@@ -60,6 +60,12 @@ pub fn run(command: &Command) -> Result<Report> {
                 )],
             })
         }
+        Command::ExportOsim {
+            model,
+            out,
+            allow_partial,
+            json: _,
+        } => export_osim(model.model.as_deref(), out, *allow_partial),
         Command::MomentArms {
             model,
             muscle,
@@ -292,6 +298,7 @@ pub fn wants_json(command: &Command) -> bool {
         Command::Scale { json, .. }
         | Command::Kinematics { json, .. }
         | Command::ExportUrdf { json, .. }
+        | Command::ExportOsim { json, .. }
         | Command::ImportUrdf { json, .. }
         | Command::ImportOsim { json, .. }
         | Command::MomentArms { json, .. }
@@ -603,5 +610,49 @@ fn import_osim(
             "written": out,
         }),
         messages,
+    })
+}
+
+fn export_osim(
+    model: Option<&std::path::Path>,
+    out: &std::path::Path,
+    allow_partial: bool,
+) -> Result<Report> {
+    let m = load::model(model)?;
+    let e = digitus_osim::export(&m)?;
+    let mechanics = e.report.iter().filter(|r| r.mechanics).count();
+    let mut text = format!(
+        "{}: {} elements not written exactly ({mechanics} change the mechanics)\n",
+        out.display(),
+        e.report.len()
+    );
+    for r in &e.report {
+        let _ = writeln!(
+            text,
+            "  {:<10} {:<24} {}{}",
+            r.element,
+            r.name,
+            r.note,
+            if r.mechanics {
+                ""
+            } else {
+                " (no effect on mechanics)"
+            }
+        );
+    }
+    if mechanics > 0 && !allow_partial {
+        bail!("{text}the export is partial: give --allow-partial to write it anyway");
+    }
+    digitus_model::file::write_atomic(out, e.xml.as_bytes())?;
+    Ok(Report {
+        text,
+        json: json!({
+            "written": out,
+            "bodies": e.xml.matches("<Body name=").count(),
+            "muscles": m.muscles.len(),
+            "report": e.report.iter().map(|r| json!({"element": r.element, "name": r.name, "note": r.note, "mechanics": r.mechanics})).collect::<Vec<_>>(),
+            "partial": mechanics > 0,
+        }),
+        messages: vec![format!("wrote {}", out.display())],
     })
 }

@@ -514,8 +514,21 @@ impl<'a> Exporter<'a> {
             .iter()
             .filter(|s| Some(&s.name) != self.ground_segment.as_ref())
             .collect();
+        let solids: Vec<String> = segments
+            .iter()
+            .filter(|s| matches!(s.mass, MassSpec::Frustum { .. } | MassSpec::Cuboid { .. }))
+            .map(|s| s.name.clone())
+            .collect();
         for s in segments {
             self.body(s);
+        }
+        if !solids.is_empty() {
+            self.note(
+                "segment",
+                &solids.join(" "),
+                "solids (frusta, cuboids) written as their mass properties: scaling the re-imported model stretches them as explicit values",
+                false,
+            );
         }
         for b in self.extra_bodies.clone() {
             self.w.open("Body", Some(&b));
@@ -529,14 +542,6 @@ impl<'a> Exporter<'a> {
 
     fn body(&mut self, s: &SegmentSpec) {
         let p = s.mass.properties();
-        if matches!(s.mass, MassSpec::Frustum { .. } | MassSpec::Cuboid { .. }) {
-            self.note(
-                "segment",
-                &s.name,
-                "solid written as its mass properties (scaling a re-imported model stretches them as explicit values)",
-                false,
-            );
-        }
         self.w.open("Body", Some(&s.name));
         self.w.num("mass", p.mass);
         self.w.leaf("mass_center", &vec3(&p.com));

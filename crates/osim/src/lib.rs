@@ -1,9 +1,10 @@
-//! OpenSim model (.osim, format 4.0) import: bodies, frames, joints,
-//! coordinates and coordinate couplers become a digitus [`Model`].
+//! OpenSim model (.osim, format 4.0) import and export.
 //!
 //! ```text
 //! .osim text --roxmltree--> DOM --import--> Import { model, report }
+//! Model --export--> Export { xml, report }   (export.rs)
 //! ```
+//! Import:
 //! * Bodies: mass, mass centre, inertia (about the mass centre, body axes).
 //! * Joints: `CustomJoint` (SpatialTransform: translations in the parent
 //!   frame, then rotation1·rotation2·rotation3 about axes in successively
@@ -11,15 +12,22 @@
 //!   `WeldJoint`, `PinJoint` (about the joint frame's Z), `UniversalJoint`
 //!   (X then Y); joint frames through `PhysicalOffsetFrame`s.
 //! * Functions: `LinearFunction`, `Constant`, `SimmSpline`,
-//!   `PolynomialFunction`, `MultiplierFunction` of those.
-//! * `CoordinateCouplerConstraint` (enforced ones) become a
-//!   `coordinate_coupling` mechanism named `osim_couplers`; the model's
-//!   gravity becomes a gravity mechanism.
+//!   `PiecewiseLinearFunction`, `PolynomialFunction`, `MultiplierFunction`.
+//! * Muscles: `GeometryPath`s (path, conditional and moving points; wrap
+//!   objects of bodies and Ground as obstacles) and their Hill models
+//!   (hill.rs); passive forces (forces.rs); markers as landmarks.
+//! * Couplers and passive forces become mechanisms named after the
+//!   `ObjectGroup` that lists them (default `osim_couplers`, `osim_springs`,
+//!   `osim_limits`, `osim_bushings`); those the file does not enforce or
+//!   apply become switched-off mechanisms; gravity a gravity mechanism.
 //!
-//! Everything else (muscles, other forces, wrap objects, markers, contact
-//! geometry, controllers) is listed in the [`Import::report`] with element,
-//! name and line, marked when it changes the mechanics. Nothing is dropped
-//! silently.
+//! Everything else (other forces, contact geometry, controllers) is listed
+//! in the [`Import::report`] with element, name and line, marked when it
+//! changes the mechanics. Nothing is dropped silently.
+//!
+//! Export ([`export`], [`export_file`]) writes all of a model that OpenSim
+//! can hold, so that importing it gives the same model, and lists the rest
+//! in [`Export::report`] (docs/opensim.md, "Export").
 #![warn(missing_docs)]
 
 use digitus_body::{
