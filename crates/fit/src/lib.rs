@@ -1,0 +1,500 @@
+//! Bounded nonlinear least squares: minimise ½‖r(p)‖² over a box
+//! lower ≤ p ≤ upper by Levenberg-Marquardt steps.
+//!
+//! Each step solves the damped normal equations
+//! (JᵀJ + λD²) δ = −Jᵀr as the least-squares problem [J; √λ D] δ ≈ [−r; 0]
+//! by a QR factorisation (faer), which never forms JᵀJ. The trial point is
+//! projected onto the box and accepted when the actual decrease of the cost
+//! is a fair share of the decrease the linear model predicts (gain ratio
+//! ρ > 10⁻³); λ then shrinks by max(1/3, 1 − (2ρ − 1)³), otherwise it grows
+//! by a doubling factor (Nielsen 1999, as in Madsen, Nielsen & Tingleff
+//! 2004, "Methods for non-linear least squares problems", §3.2). D holds
+//! the column norms of J (Moré 1978), so the method is invariant to the
+//! parameters' units.
+//!
+//! The result carries each parameter's standard error from the Jacobian at
+//! the solution, σᵢ = √(s² [(JᵀJ)⁻¹]ᵢᵢ) with s² = ‖r‖²/(m − n).
+
+use digitus_math::Real;
+use faer::Mat;
+use faer::prelude::SolveLstsq;
+
+/// A least-squares problem: residuals and their Jacobian.
+pub trait Problem {
+    /// Number of parameters n.
+    fn n_parameters(&self) -> usize;
+    /// Number of residuals m.
+    fn n_residuals(&self) -> usize;
+    /// Residuals at `p` into `r` (length m) and, when asked, the Jacobian
+    /// ∂r/∂p into `jacobian` (m × n). An error stops the fit.
+    fn evaluate(
+        &self,
+        p: &[Real],
+        r: &mut [Real],
+        jacobian: Option<&mut Mat<Real>>,
+    ) -> Result<(), String>;
+}
+
+/// Settings of a fit.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Largest number of Jacobian evaluations.
+    pub max_iterations: usize,
+    /// Stop when the largest projected gradient component of ½‖r‖² is
+    /// below this (in the residuals' units squared per parameter unit, after
+    /// scaling by D: relative).
+    pub gradient_tolerance: Real,
+    /// Stop when a step changes every parameter by less than this times
+    /// (|pᵢ| + this).
+    pub step_tolerance: Real,
+    /// Stop when an accepted step lowers the cost by less than this
+    /// fraction.
+    pub cost_tolerance: Real,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100,
+            gradient_tolerance: 1e-12,
+            step_tolerance: 1e-12,
+            cost_tolerance: 1e-15,
+        }
+    }
+}
+
+/// Why the fit stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// The projected gradient vanished.
+    Gradient,
+    /// Steps became negligible.
+    Step,
+    /// The cost stopped decreasing.
+    Cost,
+    /// `max_iterations` reached.
+    Iterations,
+}
+
+impl Stop {
+    /// True for the three convergence tests.
+    pub fn converged(self) -> bool {
+        self != Stop::Iterations
+    }
+}
+
+/// The result of a fit.
+#[derive(Clone, Debug)]
+pub struct Fit {
+    /// The parameters found.
+    pub parameters: Vec<Real>,
+    /// Their standard errors from the Jacobian (NaN-free: infinite when a
+    /// parameter is not determined by the data).
+    pub standard_errors: Vec<Real>,
+    /// ‖r‖² at the start.
+    pub initial_sum_of_squares: Real,
+    /// ‖r‖² at the solution.
+    pub sum_of_squares: Real,
+    /// Jacobian evaluations.
+    pub iterations: usize,
+    /// Residual evaluations.
+    pub evaluations: usize,
+    /// Why it stopped.
+    pub stop: Stop,
+    /// Parameters that ended on a bound.
+    pub at_bound: Vec<bool>,
+}
+
+/// Errors of a fit.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum FitError {
+    /// Inconsistent dimensions, bounds or start.
+    #[error("{0}")]
+    Setup(String),
+    /// The problem reported an error.
+    #[error("evaluating the residuals failed: {0}")]
+    Evaluation(String),
+    /// A residual or Jacobian entry is not finite.
+    #[error("the residuals or their Jacobian are not finite at p = {0:?}")]
+    NonFinite(Vec<Real>),
+}
+
+fn sum_sq(r: &[Real]) -> Real {
+    r.iter().map(|x| x * x).sum()
+}
+
+/// Minimise ½‖r(p)‖² from `start` within [lower, upper] (infinite bounds
+/// allowed).
+pub fn levenberg_marquardt(
+    problem: &dyn Problem,
+    start: &[Real],
+    lower: &[Real],
+    upper: &[Real],
+    options: &Options,
+) -> Result<Fit, FitError> {
+    let (n, m) = (problem.n_parameters(), problem.n_residuals());
+    if start.len() != n || lower.len() != n || upper.len() != n {
+        return Err(FitError::Setup(format!(
+            "{n} parameters, but start/lower/upper have {}/{}/{} values",
+            start.len(),
+            lower.len(),
+            upper.len()
+        )));
+    }
+    if m == 0 || n == 0 {
+        return Err(FitError::Setup(format!(
+            "a fit needs parameters and residuals, got {n} and {m}"
+        )));
+    }
+    for i in 0..n {
+        if !(lower[i] <= upper[i]) || !start[i].is_finite() {
+            return Err(FitError::Setup(format!(
+                "parameter {i}: need a finite start within lower <= upper, got {} in [{}, {}]",
+                start[i], lower[i], upper[i]
+            )));
+        }
+    }
+    let clamp = |p: &mut [Real]| {
+        for i in 0..n {
+            p[i] = p[i].clamp(lower[i], upper[i]);
+        }
+    };
+    let mut p = start.to_vec();
+    clamp(&mut p);
+    let mut r = vec![0.0; m];
+    let mut j = Mat::<Real>::zeros(m, n);
+    let evaluate =
+        |p: &[Real], r: &mut [Real], j: Option<&mut Mat<Real>>| -> Result<(), FitError> {
+            problem.evaluate(p, r, j).map_err(FitError::Evaluation)?;
+            if r.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(FitError::NonFinite(p.to_vec()))
+            }
+        };
+    evaluate(&p, &mut r, Some(&mut j))?;
+    let initial = sum_sq(&r);
+    let mut cost = initial;
+    let mut evaluations = 1;
+    let mut lambda: Real = -1.0; // set from the first Jacobian
+    let mut nu = 2.0;
+    let mut trial = vec![0.0; n];
+    let mut r_trial = vec![0.0; m];
+    let mut stop = Stop::Iterations;
+    let mut iterations = 1;
+    'outer: while iterations <= options.max_iterations {
+        if !(0..m).all(|i| (0..n).all(|k| j[(i, k)].is_finite())) {
+            return Err(FitError::NonFinite(p.clone()));
+        }
+        // scaling D (column norms, kept from shrinking) and gradient Jᵀr
+        let mut d = vec![0.0; n];
+        let mut grad = vec![0.0; n];
+        for k in 0..n {
+            let mut s = 0.0;
+            for i in 0..m {
+                s += j[(i, k)] * j[(i, k)];
+                grad[k] += j[(i, k)] * r[i];
+            }
+            d[k] = s.sqrt().max(Real::MIN_POSITIVE);
+        }
+        // active set: a parameter on a bound whose descent direction
+        // points out of the box is held there for this step
+        let free: Vec<usize> = (0..n)
+            .filter(|&k| {
+                !((p[k] <= lower[k] && grad[k] > 0.0) || (p[k] >= upper[k] && grad[k] < 0.0))
+            })
+            .collect();
+        let pg = free
+            .iter()
+            .map(|&k| grad[k].abs() / d[k])
+            .fold(0.0, Real::max);
+        if pg <= options.gradient_tolerance * cost.sqrt().max(Real::MIN_POSITIVE) {
+            stop = Stop::Gradient;
+            break;
+        }
+        if lambda < 0.0 {
+            lambda = 1e-3;
+        }
+        // inner loop: try steps until one is accepted
+        loop {
+            let nf = free.len();
+            let mut a = Mat::<Real>::zeros(m + nf, nf);
+            let mut rhs = Mat::<Real>::zeros(m + nf, 1);
+            for i in 0..m {
+                for (c, &k) in free.iter().enumerate() {
+                    a[(i, c)] = j[(i, k)];
+                }
+                rhs[(i, 0)] = -r[i];
+            }
+            for (c, &k) in free.iter().enumerate() {
+                a[(m + c, c)] = lambda.sqrt() * d[k];
+            }
+            let delta = a.qr().solve_lstsq(&rhs);
+            trial.copy_from_slice(&p);
+            for (c, &k) in free.iter().enumerate() {
+                trial[k] = p[k] + delta[(c, 0)];
+            }
+            clamp(&mut trial);
+            let step: Vec<Real> = (0..n).map(|k| trial[k] - p[k]).collect();
+            // predicted decrease of ‖r‖²: −2 gᵀδ − ‖Jδ‖²
+            let mut jd2 = 0.0;
+            for i in 0..m {
+                let v: Real = (0..n).map(|k| j[(i, k)] * step[k]).sum();
+                jd2 += v * v;
+            }
+            let predicted = -2.0 * (0..n).map(|k| grad[k] * step[k]).sum::<Real>() - jd2;
+            let small_step = (0..n).all(|k| {
+                step[k].abs() <= options.step_tolerance * (p[k].abs() + options.step_tolerance)
+            });
+            evaluations += 1;
+            let trial_cost = match evaluate(&trial, &mut r_trial, None) {
+                Ok(()) => sum_sq(&r_trial),
+                // a failed evaluation counts as a bad step: shrink it
+                Err(FitError::Evaluation(_)) | Err(FitError::NonFinite(_)) => Real::INFINITY,
+                Err(e) => return Err(e),
+            };
+            let rho = if predicted > 0.0 {
+                (cost - trial_cost) / predicted
+            } else {
+                -1.0
+            };
+            if rho > 1e-3 {
+                let decrease = cost - trial_cost;
+                p.copy_from_slice(&trial);
+                iterations += 1;
+                evaluate(&p, &mut r, Some(&mut j))?;
+                evaluations += 1;
+                let old = cost;
+                cost = sum_sq(&r);
+                lambda *= (1.0 / 3.0_f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                nu = 2.0;
+                if small_step {
+                    stop = Stop::Step;
+                    break 'outer;
+                }
+                if decrease <= options.cost_tolerance * old {
+                    stop = Stop::Cost;
+                    break 'outer;
+                }
+                break;
+            }
+            if small_step {
+                stop = Stop::Step;
+                break 'outer;
+            }
+            lambda *= nu;
+            nu *= 2.0;
+            if !lambda.is_finite() || lambda > 1e300 {
+                stop = Stop::Step;
+                break 'outer;
+            }
+        }
+    }
+    let standard_errors = standard_errors(&j, cost, m, n);
+    Ok(Fit {
+        at_bound: (0..n)
+            .map(|k| p[k] <= lower[k] || p[k] >= upper[k])
+            .collect(),
+        parameters: p,
+        standard_errors,
+        initial_sum_of_squares: initial,
+        sum_of_squares: cost,
+        iterations,
+        evaluations,
+        stop,
+    })
+}
+
+/// σᵢ = √(s² [(JᵀJ)⁻¹]ᵢᵢ), s² = ‖r‖²/(m − n), through JᵀJ = RᵀR; infinite
+/// for a parameter the data do not determine.
+fn standard_errors(j: &Mat<Real>, sum_of_squares: Real, m: usize, n: usize) -> Vec<Real> {
+    let s2 = if m > n {
+        sum_of_squares / (m - n) as Real
+    } else {
+        Real::INFINITY
+    };
+    let qr = j.qr();
+    let r = qr.R();
+    // (JᵀJ)⁻¹ = R⁻¹R⁻ᵀ: the diagonal is the squared norm of row i of R⁻¹
+    let mut rinv = Mat::<Real>::zeros(n, n);
+    let scale = (0..n).map(|k| r[(k, k)].abs()).fold(0.0, Real::max);
+    for col in 0..n {
+        // back substitution for column `col` of R⁻¹
+        for i in (0..=col).rev() {
+            let mut s = if i == col { 1.0 } else { 0.0 };
+            for k in i + 1..=col {
+                s -= r[(i, k)] * rinv[(k, col)];
+            }
+            let rii = r[(i, i)];
+            rinv[(i, col)] = if rii.abs() > 1e-14 * scale {
+                s / rii
+            } else {
+                Real::INFINITY
+            };
+        }
+    }
+    (0..n)
+        .map(|i| {
+            let v: Real = (i..n).map(|k| rinv[(i, k)] * rinv[(i, k)]).sum();
+            let sigma = (s2 * v).sqrt();
+            if sigma.is_nan() {
+                Real::INFINITY
+            } else {
+                sigma
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Exponential decay y = a e^(−b t) + c on exact data: the fit returns
+    /// the generating parameters.
+    struct Decay {
+        t: Vec<Real>,
+        y: Vec<Real>,
+    }
+
+    impl Problem for Decay {
+        fn n_parameters(&self) -> usize {
+            3
+        }
+        fn n_residuals(&self) -> usize {
+            self.t.len()
+        }
+        fn evaluate(
+            &self,
+            p: &[Real],
+            r: &mut [Real],
+            j: Option<&mut Mat<Real>>,
+        ) -> Result<(), String> {
+            for (i, t) in self.t.iter().enumerate() {
+                r[i] = p[0] * (-p[1] * t).exp() + p[2] - self.y[i];
+            }
+            if let Some(j) = j {
+                for (i, t) in self.t.iter().enumerate() {
+                    let e = (-p[1] * t).exp();
+                    j[(i, 0)] = e;
+                    j[(i, 1)] = -p[0] * t * e;
+                    j[(i, 2)] = 1.0;
+                }
+            }
+            Ok(())
+        }
+    }
+
+    fn decay() -> Decay {
+        let t: Vec<Real> = (0..40).map(|i| i as Real * 0.1).collect();
+        let y = t.iter().map(|t| 2.5 * (-1.3 * t).exp() + 0.4).collect();
+        Decay { t, y }
+    }
+
+    #[test]
+    fn exact_data_recover_the_parameters() {
+        let inf = Real::INFINITY;
+        let fit = levenberg_marquardt(
+            &decay(),
+            &[1.0, 0.2, 0.0],
+            &[-inf; 3],
+            &[inf; 3],
+            &Options::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert!(fit.stop.converged(), "{:?}", fit.stop);
+        for (p, e) in fit.parameters.iter().zip([2.5, 1.3, 0.4]) {
+            assert!((p - e).abs() < 1e-9, "{:?}", fit.parameters);
+        }
+        assert!(fit.sum_of_squares < 1e-20);
+    }
+
+    /// A bound that excludes the unconstrained optimum: the fit stops on
+    /// it with zero projected gradient there.
+    #[test]
+    fn bounds_are_respected() {
+        let inf = Real::INFINITY;
+        let fit = levenberg_marquardt(
+            &decay(),
+            &[1.0, 0.2, 0.0],
+            &[-inf, -inf, -inf],
+            &[inf, inf, 0.3],
+            &Options::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(fit.parameters[2], 0.3);
+        assert!(fit.at_bound[2] && !fit.at_bound[0]);
+        assert!(fit.stop.converged());
+    }
+
+    /// Linear regression y = a + b x with known noise: the standard errors
+    /// match the textbook formula σ_b = s/√Σ(x − x̄)².
+    #[test]
+    fn standard_errors_match_linear_regression() {
+        struct Line {
+            x: Vec<Real>,
+            y: Vec<Real>,
+        }
+        impl Problem for Line {
+            fn n_parameters(&self) -> usize {
+                2
+            }
+            fn n_residuals(&self) -> usize {
+                self.x.len()
+            }
+            fn evaluate(
+                &self,
+                p: &[Real],
+                r: &mut [Real],
+                j: Option<&mut Mat<Real>>,
+            ) -> Result<(), String> {
+                for i in 0..self.x.len() {
+                    r[i] = p[0] + p[1] * self.x[i] - self.y[i];
+                }
+                if let Some(j) = j {
+                    for i in 0..self.x.len() {
+                        j[(i, 0)] = 1.0;
+                        j[(i, 1)] = self.x[i];
+                    }
+                }
+                Ok(())
+            }
+        }
+        let x: Vec<Real> = (0..20).map(Real::from).collect();
+        let y: Vec<Real> = x
+            .iter()
+            .enumerate()
+            .map(|(i, x)| 1.0 + 0.5 * x + if i % 2 == 0 { 0.1 } else { -0.1 })
+            .collect();
+        let inf = Real::INFINITY;
+        let fit = levenberg_marquardt(
+            &Line { x: x.clone(), y },
+            &[0.0, 0.0],
+            &[-inf; 2],
+            &[inf; 2],
+            &Options::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let s2 = fit.sum_of_squares / 18.0;
+        let mean = x.iter().sum::<Real>() / 20.0;
+        let sxx: Real = x.iter().map(|x| (x - mean).powi(2)).sum();
+        let sigma_b = (s2 / sxx).sqrt();
+        assert!(
+            (fit.standard_errors[1] - sigma_b).abs() < 1e-12 * sigma_b,
+            "{} vs {sigma_b}",
+            fit.standard_errors[1]
+        );
+    }
+
+    #[test]
+    fn bad_setup_is_an_error() {
+        let e = levenberg_marquardt(
+            &decay(),
+            &[1.0, 0.2],
+            &[0.0; 2],
+            &[1.0; 2],
+            &Options::default(),
+        );
+        assert!(matches!(e, Err(FitError::Setup(_))));
+    }
+}
