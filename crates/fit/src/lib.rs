@@ -147,7 +147,7 @@ pub fn levenberg_marquardt(
         )));
     }
     for i in 0..n {
-        if !(lower[i] <= upper[i]) || !start[i].is_finite() {
+        if lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i] || !start[i].is_finite() {
             return Err(FitError::Setup(format!(
                 "parameter {i}: need a finite start within lower <= upper, got {} in [{}, {}]",
                 start[i], lower[i], upper[i]
