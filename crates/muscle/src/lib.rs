@@ -9,8 +9,10 @@
 //! (N, m, s, rad); velocities of fibres are in optimal fibre lengths per
 //! second, as in OpenSim.
 
+pub mod curves;
 mod params;
 
+pub use curves::{DeGrooteCurves, Eval, MillardCurves, MuscleCurves, QuinticBezierCurve};
 pub use params::{
     Activation, ActiveForceLength, DeGrooteFregly2016, FiberForceLength, ForceVelocity, HillModel,
     Millard2012, MuscleTendon, Schutte1993, TendonForceLength, Thelen2003,
