@@ -182,9 +182,9 @@ fn arms_forces_are_imported_with_their_parameters() {
         })
         .unwrap_or_else(|| panic!("no limits"));
     assert_eq!(lim.coordinate, "deviation");
-    assert!((lim.range[1] - 0.349_065_850_398_866_01_f64.to_radians()).abs() < 1e-15);
+    assert!((lim.range[1] - 0.349_065_850_398_866_f64.to_radians()).abs() < 1e-15);
     assert!(
-        (lim.stiffness[1] - 3013.534_548_848_030_2 * 180.0 / std::f64::consts::PI).abs() < 1e-9
+        (lim.stiffness[1] - 3_013.534_548_848_03 * 180.0 / std::f64::consts::PI).abs() < 1e-9
     );
     let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
     let q = c.skeleton.default_q();
@@ -397,5 +397,110 @@ fn shared_models_round_trip_through_osim_export() {
             "{file}: {failed} of {} evaluations failed",
             evaluated + failed
         );
+    }
+}
+
+/// Seed 002's tendon-slack fit on ARMS 4.3 (issue 5's recovery test): the
+/// net passive torque of FDSI, FDPI, EDCI and EIP about the index MCP over
+/// MCP −45..90° × wrist −60..60° (5° grid) with ARMS's own slack lengths
+/// (0.2771, 0.3062, 0.3486, 0.1911 m), fitted from the MoBL-ARMS 4.1 values
+/// (0.275, 0.3015, 0.365, 0.21 m): recovered within 0.1 %, and within 1 %
+/// with 5 % multiplicative noise on the torques.
+#[test]
+fn arms_slack_lengths_are_recovered_from_passive_mcp_torques() {
+    use digitus_fit::slack::{FitSpec, fit_passive, geometry, passive_torque, units};
+    use digitus_fit::torques::TorqueMeasurement;
+    use rand::SeedableRng;
+    use rand_distr::Distribution;
+    let path = shared().join("models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim");
+    let imp = digitus_osim::import_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    let truth = imp.model.compile().unwrap_or_else(|e| panic!("{e}"));
+    let names = ["FDSI", "FDPI", "EDCI", "EIP"];
+    let mobl = [0.275, 0.3015, 0.365, 0.21];
+    // the issue quotes ARMS's values to 4 digits; the file has more
+    let arms: Vec<f64> = names
+        .iter()
+        .zip([0.2771, 0.3062, 0.3486, 0.1911])
+        .map(|(n, quoted)| {
+            let m = truth.muscle(n).unwrap_or_else(|e| panic!("{e}"));
+            let h = truth.muscles[m]
+                .hill
+                .as_ref()
+                .unwrap_or_else(|| panic!("{n}"));
+            assert!((h.tendon_slack_length - quoted).abs() < 1e-4, "{n}");
+            h.tendon_slack_length
+        })
+        .collect();
+    let mut data = Vec::new();
+    for mcp in (-45..=90).step_by(5) {
+        for wrist in (-60..=60).step_by(5) {
+            data.push(TorqueMeasurement {
+                line: 0,
+                joint: "2mcp_flexion".into(),
+                torque: 0.0,
+                posture: vec![
+                    ("2mcp_flexion".into(), (mcp as f64).to_radians()),
+                    ("flexion".into(), (wrist as f64).to_radians()),
+                ],
+            });
+        }
+    }
+    let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+    let found = units(&truth, &names).unwrap_or_else(|e| panic!("{e}"));
+    let idx: Vec<usize> = found.iter().map(|(m, _)| *m).collect();
+    let u: Vec<_> = found.into_iter().map(|(_, u)| u).collect();
+    let g = geometry(&truth, &data, &idx).unwrap_or_else(|e| panic!("{e}"));
+    for (k, d) in data.iter_mut().enumerate() {
+        d.torque = passive_torque(&u, &g.lengths[k], &g.moment_arms[k])
+            .unwrap_or_else(|e| panic!("{e}"))
+            .0;
+    }
+    let mut start = imp.model.clone();
+    for mu in &mut start.muscles {
+        if let Some(k) = names.iter().position(|n| *n == mu.name) {
+            if let Some(h) = mu.hill.as_mut() {
+                h.tendon_slack_length = mobl[k];
+            }
+        }
+    }
+    let start = start.compile().unwrap_or_else(|e| panic!("{e}"));
+    let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+    let spec = FitSpec::slack_lengths(&refs);
+    let t = std::time::Instant::now();
+    let r = fit_passive(&start, &data, &spec).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "exact torques: {:?} in {:?}, {} iterations, RMS {:.3e} -> {:.3e} N m",
+        r.fitted
+            .iter()
+            .map(|f| (f.value, f.change_percent))
+            .collect::<Vec<_>>(),
+        t.elapsed(),
+        r.iterations,
+        r.rms_start,
+        r.rms
+    );
+    assert!(r.converged(), "{:?}", r.stop);
+    for (f, truth) in r.fitted.iter().zip(&arms) {
+        assert!((f.value - truth).abs() < 1e-3 * truth, "{f:?}");
+    }
+    // 5 % multiplicative noise
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2017);
+    let unit_normal = rand_distr::StandardNormal;
+    let mut noisy = data.clone();
+    for d in &mut noisy {
+        let z: f64 = unit_normal.sample(&mut rng);
+        d.torque *= 1.0 + 0.05 * z;
+    }
+    let r = fit_passive(&start, &noisy, &spec).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!(
+        "noisy torques: {:?}",
+        r.fitted
+            .iter()
+            .map(|f| (f.value, f.standard_error))
+            .collect::<Vec<_>>()
+    );
+    assert!(r.converged(), "{:?}", r.stop);
+    for (f, truth) in r.fitted.iter().zip(&arms) {
+        assert!((f.value - truth).abs() < 1e-2 * truth, "{f:?}");
     }
 }

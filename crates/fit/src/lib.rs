@@ -1,4 +1,7 @@
-//! Bounded nonlinear least squares: minimise ½‖r(p)‖² over a box
+//! Parameter fits: passive tendon slack lengths from joint torques
+//! ([`slack`], seed 002) on a bounded least-squares solver.
+//!
+//! The solver: minimise ½‖r(p)‖² over a box
 //! lower ≤ p ≤ upper by Levenberg-Marquardt steps.
 //!
 //! Each step solves the damped normal equations
@@ -17,6 +20,9 @@
 
 use digitus_math::Real;
 use faer::Mat;
+
+pub mod slack;
+pub mod torques;
 use faer::prelude::SolveLstsq;
 
 /// A least-squares problem: residuals and their Jacobian.

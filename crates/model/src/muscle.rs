@@ -92,6 +92,8 @@ pub struct MusclePath {
     /// For a muscle originating on a tendon: the host's index among the
     /// model's muscles and the distal length [m].
     pub origin_on: Option<(usize, Real)>,
+    /// Its Hill model, if it has one.
+    pub hill: Option<MuscleTendon>,
 }
 
 /// An error in a muscle or obstacle definition.
@@ -252,6 +254,7 @@ fn compile_muscle(
             name: m.name.clone(),
             path,
             origin_on,
+            hill: m.hill.clone(),
         })
     }
 }

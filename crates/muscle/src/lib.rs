@@ -11,9 +11,13 @@
 
 pub mod curves;
 mod params;
+mod unit;
 
 pub use curves::{DeGrooteCurves, Eval, MillardCurves, MuscleCurves, QuinticBezierCurve};
 pub use params::{
     Activation, ActiveForceLength, DeGrooteFregly2016, FiberForceLength, ForceVelocity, HillModel,
     Millard2012, MuscleTendon, Schutte1993, TendonForceLength, Thelen2003,
+};
+pub use unit::{
+    Curves, EQUILIBRIUM_TOLERANCE, FiberState, HillMuscle, MIN_DAMPING, Status, UnitError,
 };
