@@ -417,7 +417,9 @@ fn moment_arms(
         }
         // a jump in length the moment arms do not explain (trapezoid rule
         // over the step): a wrap that switched between two solutions, e.g.
-        // a side hint choosing the other arc of a sphere or ellipsoid
+        // a torus or capsule path jumping to another local minimum (side
+        // hints on spheres and ellipsoids only break ties between equally
+        // short paths, so they no longer make the length jump)
         if let (Some(&l0), Some(&r0), Some(&a0)) = (lengths.last(), arms.last(), angles.last()) {
             let (l0, r0, a0): (f64, f64, f64) = (l0, r0, a0);
             let dq = to_si(a) - to_si(a0);
