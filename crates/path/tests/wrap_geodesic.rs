@@ -1065,3 +1065,99 @@ fn torus_single_to_double_contact_is_smooth() {
         }
     }
 }
+
+/// The length of the taut string from `a` to `b` through the hole of the
+/// torus (ring radius `big`, tube radius `r`): a polyline seeded a → the
+/// hole's centre → b (64 pieces, fine enough not to tunnel through the
+/// tube), relaxed by Gauss-Seidel sweeps that move every inner node to the
+/// midpoint of its neighbours and push it out of the solid tube onto the
+/// nearest surface point; refined by halving the pieces, and the last two
+/// levels Richardson-extrapolated (the polyline's error is O(h²)).
+fn string_through_torus(big: f64, r: f64, a: Vec3, b: Vec3) -> f64 {
+    let push = |x: Vec3| {
+        let rho = x.x.hypot(x.y);
+        if rho == 0.0 {
+            return x;
+        }
+        let c = Vec3::new(x.x / rho * big, x.y / rho * big, 0.0);
+        let d = x - c;
+        if d.norm() < r {
+            c + d * (r / d.norm())
+        } else {
+            x
+        }
+    };
+    let mid = Vec3::zeros();
+    let mut x: Vec<Vec3> = (0..32)
+        .map(|k| a + (mid - a) * (k as f64 / 32.0))
+        .chain((0..=32).map(|k| mid + (b - mid) * (k as f64 / 32.0)))
+        .collect();
+    let mut lengths = Vec::new();
+    for level in 0..4 {
+        if level > 0 {
+            let mut finer = Vec::with_capacity(2 * x.len());
+            for w in x.windows(2) {
+                finer.extend([w[0], (w[0] + w[1]) * 0.5]);
+            }
+            finer.push(b);
+            x = finer;
+        }
+        let n = x.len();
+        for _ in 0..20 * n {
+            for i in 1..n - 1 {
+                x[i] = push((x[i - 1] + x[i + 1]) * 0.5);
+            }
+        }
+        // threads the hole: crosses z = 0 once, inside the ring
+        let crossings: Vec<f64> = x
+            .windows(2)
+            .filter(|w| w[0].z * w[1].z <= 0.0 && w[0].z != w[1].z)
+            .map(|w| {
+                let p = w[0] + (w[1] - w[0]) * (w[0].z / (w[0].z - w[1].z));
+                p.x.hypot(p.y)
+            })
+            .collect();
+        assert!(
+            crossings.len() == 1 && crossings[0] < big,
+            "the string left the hole: {crossings:?}"
+        );
+        lengths.push(common::polygon_length(&x));
+    }
+    let (l1, l2) = (lengths[2], lengths[3]);
+    l2 + (l2 - l1) / 3.0
+}
+
+/// ARMS 4.3's EDCR torus (ring 11 mm, tube 10.5 mm: a hole of 0.5 mm)
+/// with the path points of the wrist flexed 52.5° and 60° (µm): the path
+/// crosses the narrow neck, where the saddle spreads the geodesics so
+/// fast that from the enter point's side Newton's basin is ~1e-3 rad wide
+/// (the local-cylinder start stalled); the scan of the crossing angle at
+/// the neck finds it.
+#[test]
+fn torus_through_a_narrow_hole_matches_the_taut_string() {
+    let (big, r) = (11.0 * MM, 10.5 * MM);
+    for (a, b) in [
+        (
+            Vec3::new(-5.099, -22.742, -31.901),
+            Vec3::new(-8.415, 3.865, 70.163),
+        ),
+        (
+            Vec3::new(-5.570, -24.311, -31.808),
+            Vec3::new(-10.837, 0.411, 70.676),
+        ),
+    ] {
+        let (a, b) = (a * MM, b * MM);
+        let w = wrap_torus(big, r, true, &query(a, b))
+            .unwrap_or_else(|e| panic!("a {a:?} b {b:?}: {e}"));
+        let string = string_through_torus(big, r, a, b);
+        let e = rel(w.length(&a, &b), string);
+        assert!(
+            e < 2e-7,
+            "a {a:?} b {b:?}: {} vs the string's {string} ({e:e})",
+            w.length(&a, &b)
+        );
+        // the contact runs through the neck
+        assert!(w.in_contact && !is_double(&w));
+        assert!(w.enter.z < 0.0 && w.exit.z > 0.0);
+    }
+}

@@ -24,7 +24,9 @@
 //!
 //! The state (x, t, J_A, J_A', J_B, J_B', ∫|κ| ds) is integrated by
 //! Gragg–Bulirsch–Stoer extrapolation of the modified midpoint rule
-//! (substeps 2, 4, …, 12: order 12) on steps of
+//! (substeps 2, 4, …, 12: up to order 12, stopping at the first of the
+//! 3rd to 6th extrapolations whose error estimate meets the tolerance) on
+//! steps of
 //! `min(size, 0.8/κ̄)`, `κ̄ = ‖H‖_F/|∇F|` a bound of the principal
 //! curvatures at the step's start, the last step ending exactly at `ℓ` (so
 //! the end moves continuously with `ℓ`). A step whose error estimate (the
@@ -75,7 +77,12 @@
 //! path than necessary:
 //! * a trust region (each step at most `size` in the shifts and
 //!   lengthening, 0.5 rad in the turn) and a backtracking line search on
-//!   `|r|²`;
+//!   `|r|²`; a start whose residual has not halved in 4 iterations is
+//!   given up (Newton converges quadratically near a regular solution: it
+//!   is wandering), and so is a double contact whose residual, below
+//!   1e-4, fell by less than 10× in 2 iterations (linear convergence,
+//!   towards a degenerate solution with a vanishing contact, which would
+//!   be refused);
 //! * a converged solution is accepted only if the geodesic has no
 //!   conjugate point and the whole path is a local minimum of length for
 //!   sideways variations: the Jacobi field of the whole path from `a`
@@ -128,6 +135,9 @@ type State = [Real; N];
 
 /// Modified-midpoint substep counts of one extrapolation step.
 const SEQ: [usize; 6] = [2, 4, 6, 8, 10, 12];
+/// Fewest extrapolation stages of one step (the error estimate compares
+/// the last two).
+const MIN_STAGES: usize = 3;
 /// Error tolerance of one macro step (position / size and tangent).
 const STEP_TOL: Real = 1e-12;
 /// Longest macro step, in units of `size`.
@@ -307,14 +317,53 @@ pub(crate) fn wrap_implicit_collect<S: ImplicitSurface>(
         .flat_map(|(p, r)| [*p, *r])
         .collect();
     let problem = Problem::checked(surface, size, q, &guess_points)?;
-    let mut iterations = 0;
-    let starts: Vec<Option<Config>> = guesses
+    let starts: Vec<Config> = guesses
         .iter()
-        .map(|g| match g {
+        .filter_map(|g| match g {
             Some((p, r)) => problem.start_guess(p, r),
             None => problem.start_segment(),
         })
         .collect();
+    solve_starts(&problem, q, starts, check, prefer, reentering)
+}
+
+/// [`wrap_implicit_collect`] from starting geodesics `(start point,
+/// unit start direction, length)` instead of guessed contact points (a
+/// front end that has traced the geodesic, e.g. through a torus's neck).
+pub(crate) fn wrap_implicit_geodesics<S: ImplicitSurface>(
+    surface: &S,
+    size: Real,
+    q: &WrapQuery,
+    geodesics: &[(Vec3, Vec3, Real)],
+    check: &dyn Fn(&Wrap) -> bool,
+    reentering: &mut Vec<(Vec3, Vec3)>,
+) -> Result<Wrap, WrapError> {
+    let points: Vec<Vec3> = geodesics.iter().flat_map(|g| [g.0, g.1]).collect();
+    let problem = Problem::checked(surface, size, q, &points)?;
+    let starts: Vec<Config> = geodesics
+        .iter()
+        .filter(|g| g.2.is_finite())
+        .filter_map(|(p, t, len)| {
+            let p = project(surface, p, size)?;
+            let t = tangent_at(surface, &p, t)?;
+            Some(Config { p, t, len: *len })
+        })
+        .collect();
+    solve_starts(&problem, q, starts, check, None, reentering)
+}
+
+/// Solve from every start (after the warm start, which stands for the
+/// starts it lies near) and keep the shortest accepted solution.
+fn solve_starts<S: ImplicitSurface>(
+    problem: &Problem<'_, S>,
+    q: &WrapQuery,
+    starts: Vec<Config>,
+    check: &dyn Fn(&Wrap) -> bool,
+    prefer: Option<&Vec3>,
+    reentering: &mut Vec<(Vec3, Vec3)>,
+) -> Result<Wrap, WrapError> {
+    let size = problem.size;
+    let mut iterations = 0;
 
     // solve from one start, with the checks
     let attempt = |start: Config, iterations: &mut usize| {
@@ -343,7 +392,7 @@ pub(crate) fn wrap_implicit_collect<S: ImplicitSurface>(
         })
     };
     let mut best: Option<Wrap> = None;
-    let mut pending: Vec<Config> = starts.iter().flatten().copied().collect();
+    let mut pending: Vec<Config> = starts;
     let warm = q
         .warm
         .filter(|w| w.in_contact)
@@ -398,6 +447,37 @@ pub(crate) fn wrap_implicit_collect<S: ImplicitSurface>(
             e => e,
         }),
     }
+}
+
+/// Iterations over which Newton's progress is judged.
+const STALL_SPAN: usize = 4;
+/// Newton has stalled when its residual fell by less than this factor over
+/// the last [`STALL_SPAN`] iterations.
+const STALL_FACTOR: Real = 0.5;
+
+/// Record the residual of iteration `k` and tell whether Newton has
+/// stalled: with an exact Jacobian it converges quadratically near a
+/// regular solution, so a start whose residual has not halved in
+/// [`STALL_SPAN`] iterations is wandering far from one (or creeping
+/// towards a degenerate one) and is given up.
+fn stalled(history: &mut [Real; STALL_SPAN], k: usize, res: Real) -> bool {
+    let before = history[k % STALL_SPAN];
+    history[k % STALL_SPAN] = res;
+    k >= STALL_SPAN && res > STALL_FACTOR * before
+}
+
+/// Below this residual [rad] a double contact's Newton iteration should
+/// converge fast.
+const CREEP_BELOW: Real = 1e-4;
+
+/// Whether a double contact's Newton iteration creeps (its residual,
+/// already small, fell by less than 10× over the last two iterations):
+/// linear convergence, the mark of a degenerate solution (one contact's
+/// length or the middle straight part vanishing), which would be refused.
+/// `history` has been updated by [`stalled`] for iteration `k`.
+fn creeping(history: &[Real; STALL_SPAN], k: usize, res: Real) -> bool {
+    let two_back = history[(k + STALL_SPAN - 2) % STALL_SPAN];
+    k >= 2 && res < CREEP_BELOW && res > 0.1 * two_back
 }
 
 fn not_converged(iterations: usize, residual: Real) -> WrapError {
@@ -551,9 +631,9 @@ fn gbs_step<S: ImplicitSurface>(
     f0: &State,
     h: Real,
     size: Real,
+    tol: Real,
 ) -> (State, Real) {
     let mut rows: [State; SEQ.len()] = [[0.0; N]; SEQ.len()];
-    let mut err = 0.0;
     for (j, &m) in SEQ.iter().enumerate() {
         let hs = h / m as Real;
         let mut z0 = *y0;
@@ -581,17 +661,21 @@ fn gbs_step<S: ImplicitSurface>(
             prev = rows[k];
             rows[k] = next;
         }
-        if j == SEQ.len() - 1 {
+        if j >= MIN_STAGES - 1 {
+            let mut err: Real = 0.0;
             for i in 0..6 {
                 let d = (rows[j][i] - rows[j - 1][i]).abs();
-                err = Real::max(err, if i < 3 { d / size } else { d });
+                err = err.max(if i < 3 { d / size } else { d });
+            }
+            if !err.is_finite() {
+                return (rows[j], Real::INFINITY);
+            }
+            if err <= tol || j == SEQ.len() - 1 {
+                return (rows[j], err);
             }
         }
     }
-    (
-        rows[SEQ.len() - 1],
-        if err.is_finite() { err } else { Real::INFINITY },
-    )
+    (rows[SEQ.len() - 1], Real::INFINITY)
 }
 
 /// Put a state back on the surface and its tangent into the tangent plane.
@@ -632,9 +716,9 @@ fn advance<S: ImplicitSurface>(
         return None;
     }
     let f0 = rhs(surface, y);
-    let (mut y1, err) = gbs_step(surface, y, &f0, h, size);
     // the rounding of the coordinates bounds the attainable accuracy
     let tol = STEP_TOL + 64.0 * Real::EPSILON * vec(y, 0).amax() / size;
+    let (mut y1, err) = gbs_step(surface, y, &f0, h, size, tol);
     if err > tol && depth < MAX_DEPTH {
         let mid = advance(surface, y, 0.5 * h, size, depth + 1, tr)?;
         return advance(surface, &mid, 0.5 * h, size, depth + 1, tr);
@@ -954,10 +1038,14 @@ impl<'s, S: ImplicitSurface> Problem<'s, S> {
         let mut e = self
             .evaluate(start)
             .ok_or(not_converged(*iterations, Real::INFINITY))?;
-        for _ in 0..MAX_ITERATIONS {
+        let mut history = [Real::INFINITY; STALL_SPAN];
+        for k in 0..MAX_ITERATIONS {
             let res = e.r.amax();
             if res <= self.residual_tol(&e) {
                 return self.accept(e, *iterations);
+            }
+            if stalled(&mut history, k, res) {
+                return Err(not_converged(*iterations, res));
             }
             *iterations += 1;
             let rhs = -e.r;
@@ -1282,10 +1370,14 @@ impl<'s, S: ImplicitSurface> Problem<'s, S> {
         let mut e = self
             .evaluate_double(start)
             .ok_or(not_converged(*iterations, Real::INFINITY))?;
-        for _ in 0..MAX_ITERATIONS {
+        let mut history = [Real::INFINITY; STALL_SPAN];
+        for k in 0..MAX_ITERATIONS {
             let res = e.r.amax();
             if res <= self.residual_tol_double(&e) {
                 return self.accept_double(e, *iterations);
+            }
+            if stalled(&mut history, k, res) || creeping(&history, k, res) {
+                return Err(not_converged(*iterations, res));
             }
             *iterations += 1;
             let rhs = -e.r;

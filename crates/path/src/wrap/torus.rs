@@ -31,8 +31,15 @@
 //!   hole's radius `R − r` when the segment crosses the plane outside the
 //!   hole, or of the segment's deepest point when it crosses inside but
 //!   clips the tube; the cylinder guess then gets a hint on the axis side
-//!   (`q.hint` is not used: the side is the hole's). The solution is accepted only if the path does thread the hole: it
-//!   crosses z = 0, and every crossing has ρ < R.
+//!   (`q.hint` is not used: the side is the hole's). The solution is
+//!   accepted only if the path does thread the hole: it crosses z = 0,
+//!   and every crossing has ρ < R. If that start fails, the single
+//!   contacts that cross the neck (the inner equator) are found by a scan
+//!   of the crossing angle there ([`neck_starts`]): where the hole is
+//!   small the saddle at the neck makes the geodesic shot from the enter
+//!   point swing round the hole for tiny changes of its direction, so that
+//!   Newton from the local-cylinder guess stalls (ARMS 4.3's EDCR torus:
+//!   a 0.5 mm hole in a 10.5 mm tube).
 //!
 //! * Other side (`through = false`, no hint): if the segment passes within
 //!   r/2 of the tube's centre circle, or the first side fails, the other
@@ -57,7 +64,8 @@
 
 use super::cylinder::wrap_cylinder;
 use super::geodesic::{
-    min_along, step_points, wrap_implicit_collect, wrap_implicit_double_checked,
+    min_along, shoot, step_points, wrap_implicit_collect, wrap_implicit_double_checked,
+    wrap_implicit_geodesics,
 };
 use super::ring::wrap_ring;
 use super::{End, Wrap, WrapError, WrapQuery};
@@ -205,6 +213,18 @@ pub fn wrap_torus(
         None,
         &mut reentering,
     );
+    // a single contact across the neck, from the scan of its crossing angle
+    let single = match single {
+        Ok(w) => Ok(w),
+        Err(e) => {
+            let starts = neck_starts(&surface, &a, &b);
+            if starts.is_empty() {
+                Err(e)
+            } else {
+                wrap_implicit_geodesics(&surface, r, &free, &starts, &threads, &mut reentering)
+            }
+        }
+    };
     // the split at the pivot only if no single contact threads the hole
     let pivot = pivot.filter(|_| single.is_err());
     let guesses = double_guesses(big, r, &free, None, pivot, &reentering);
@@ -476,4 +496,225 @@ fn local_guess(
     let t2 = tangent_point(b2, -sense)?;
     let back = |t: (Real, Real)| to_world(&Vec3::new(t.0, t.1, 0.0));
     Some((back(t1), back(t2)))
+}
+
+/// Where a geodesic from the neck reaches an end's ray: arc length s,
+/// the azimuth α of the ray's point at the end's height, the point x(s)
+/// and the tangent t(s).
+type Hit = (Real, Real, Vec3, Vec3);
+
+/// Most refinements of the neck scan's bracket.
+const NECK_REFINE: usize = 40;
+/// Samples of the crossing angle ψ on each side of the meridian.
+const NECK_SAMPLES: usize = 8;
+
+/// Starting geodesics `(P, t₀, ℓ)` of single contacts through the hole
+/// that cross the neck, the inner equator `ρ = R − r, z = 0` (every
+/// geodesic that threads the hole crosses it), found by a scan of the
+/// crossing angle ψ from the meridian.
+///
+/// Shot from the enter point, the end of such a geodesic swings round the
+/// hole for tiny changes of the start direction where the hole is small
+/// (the saddle at the neck spreads neighbouring geodesics apart: Newton's
+/// basin shrinks to ~1e-3 rad). Shot from the neck both ways it is far
+/// better conditioned, and the torus's symmetry turns the search into one
+/// equation in ψ: the geodesic from `N = (R − r, 0, 0)` along
+/// `(0, sin ψ, σ cos ψ)` (σ the sign of `b_z − a_z`) meets the ray to `b`
+/// where its tangent line reaches b's height at b's distance from the axis,
+/// at some azimuth `α_b(ψ)`; the backward half is the mirror image
+/// (z → −z) of the forward geodesic for −ψ, meeting a's ray at `α_a(ψ)`;
+/// the torus turned by `φ_N` carries both onto a and b when
+/// `α_b(ψ) − α_a(ψ) ≡ φ_b − φ_a (mod 2π)`. ψ is scanned over the angles
+/// at which the cable presses on the neck (`tan²ψ ≤ (R − r)/r`, κ ≥ 0), the
+/// roots bracketed and refined (regula falsi), and each root gives the
+/// start: P, its direction and ℓ = s_a + s_b.
+fn neck_starts(surface: &TorusSurface, a: &Vec3, b: &Vec3) -> Vec<(Vec3, Vec3, Real)> {
+    let (big, r) = (surface.ring_radius, surface.tube_radius);
+    let hole = big - r;
+    let sigma = if b.z >= a.z { 1.0 } else { -1.0 };
+    let psi_max = (hole / r).sqrt().atan();
+    let target_a = (a.x.hypot(a.y), -a.z);
+    let target_b = (b.x.hypot(b.y), b.z);
+    let (phi_a, phi_b) = (a.y.atan2(a.x), b.y.atan2(b.x));
+    // the forward geodesic for ψ meets both rays: (s, α) for each target
+    let hits = |psi: Real| -> Option<[Hit; 2]> {
+        let n = Vec3::new(hole, 0.0, 0.0);
+        let t = Vec3::new(0.0, psi.sin(), sigma * psi.cos());
+        let fwd = neck_hits(surface, &n, &t, &[target_b])?;
+        let mirrored = Vec3::new(0.0, -psi.sin(), sigma * psi.cos());
+        let back = neck_hits(surface, &n, &mirrored, &[target_a])?;
+        Some([back[0], fwd[0]])
+    };
+    // F(ψ) = α_b(ψ) − α_a(ψ) − (φ_b − φ_a)
+    let f = |h: &[Hit; 2]| h[1].1 - h[0].1 - (phi_b - phi_a);
+    let mut samples: Vec<(Real, Real, [Hit; 2])> = Vec::new();
+    let mut last: Option<(Real, bool)> = None;
+    for k in 0..=2 * NECK_SAMPLES {
+        let psi = psi_max * (k as Real / NECK_SAMPLES as Real - 1.0);
+        let h = hits(psi);
+        // where the crossing stops existing (an end ray already reached at
+        // the neck), the edge of the valid angles, found by bisection
+        if let Some((prev, valid)) = last {
+            if valid != h.is_some() {
+                let (mut ok, mut bad) = if valid { (prev, psi) } else { (psi, prev) };
+                let mut edge = None;
+                for _ in 0..50 {
+                    let mid = 0.5 * (ok + bad);
+                    match hits(mid) {
+                        Some(hm) => {
+                            ok = mid;
+                            edge = Some((mid, hm));
+                        }
+                        None => bad = mid,
+                    }
+                    if (ok - bad).abs() < 1e-12 {
+                        break;
+                    }
+                }
+                if let Some((pe, he)) = edge {
+                    samples.push((pe, f(&he), he));
+                }
+            }
+        }
+        last = Some((psi, h.is_some()));
+        if let Some(h) = h {
+            samples.push((psi, f(&h), h));
+        }
+    }
+    samples.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let wrap_angle = |x: Real| {
+        (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+    };
+    let mut out = Vec::new();
+    for w in samples.windows(2) {
+        let (p0, f0, _) = w[0];
+        let (p1, f1, _) = w[1];
+        // the root of F − 2πm nearest this interval: unwrap F1 against F0
+        let g0 = wrap_angle(f0);
+        let g1 = g0 + wrap_angle(f1 - f0);
+        if g0 * g1 > 0.0 || (g1 - g0).abs() > 1.0 {
+            continue;
+        }
+        let shift = f0 - g0;
+        let (mut lo, mut glo, mut hi, mut ghi) = (p0, g0, p1, g1);
+        let mut best = None;
+        let mut side = 0;
+        for _ in 0..NECK_REFINE {
+            let mid = if (ghi - glo).abs() > 0.0 {
+                lo - glo * (hi - lo) / (ghi - glo)
+            } else {
+                0.5 * (lo + hi)
+            };
+            let Some(h) = hits(mid) else { break };
+            let g = f(&h) - shift;
+            let g = wrap_angle(g - glo) + glo;
+            best = Some((mid, h));
+            if g.abs() < 1e-10 || (hi - lo).abs() < 1e-13 {
+                break;
+            }
+            // Illinois: halve the stale end's value
+            if (g < 0.0) == (glo < 0.0) {
+                lo = mid;
+                glo = g;
+                if side == -1 {
+                    ghi *= 0.5;
+                }
+                side = -1;
+            } else {
+                hi = mid;
+                ghi = g;
+                if side == 1 {
+                    glo *= 0.5;
+                }
+                side = 1;
+            }
+        }
+        let Some((_, h)) = best else { continue };
+        let [(sa, aa, xa, ta), (sb, _, _, _)] = h;
+        // the torus turned by φ_N = φ_a − α_a, the backward half mirrored
+        let phi_n = phi_a - aa;
+        let (sn, cn) = phi_n.sin_cos();
+        let turn = |v: &Vec3| Vec3::new(cn * v.x - sn * v.y, sn * v.x + cn * v.y, v.z);
+        let mirror = |v: &Vec3| Vec3::new(v.x, v.y, -v.z);
+        let p = turn(&mirror(&xa));
+        let t = -turn(&mirror(&ta));
+        out.push((p, t, sa + sb));
+    }
+    out
+}
+
+/// Where the geodesic from `start` along `tangent` (on the torus) first
+/// has a tangent ray (forwards) reaching each target `(ρ, z)`: the height
+/// z at the distance ρ from the axis. For each target `(s, α, x(s), t(s))`
+/// with α the azimuth of the ray's point at that height. None if a ray
+/// is never reached within half a turn round the tube, or already passed
+/// at the start.
+fn neck_hits(
+    surface: &TorusSurface,
+    start: &Vec3,
+    tangent: &Vec3,
+    targets: &[(Real, Real)],
+) -> Option<Vec<Hit>> {
+    let r = surface.tube_radius;
+    // g = (distance of the ray's point at the target height) − ρ
+    let g = |x: &Vec3, t: &Vec3, (rho, z): (Real, Real)| -> Option<(Real, Real)> {
+        let lambda = (z - x.z) / t.z;
+        if !(lambda > 0.0 && lambda.is_finite()) {
+            return None;
+        }
+        let y = x + t * lambda;
+        Some((y.x.hypot(y.y) - rho, y.y.atan2(y.x)))
+    };
+    let step = 0.125 * r;
+    let max_len = 1.5 * std::f64::consts::PI * r;
+    let mut out = Vec::with_capacity(targets.len());
+    for &target in targets {
+        let (mut x, mut t, mut s) = (*start, *tangent, 0.0);
+        match g(&x, &t, target) {
+            Some((v, _)) if v < 0.0 => {}
+            _ => return None,
+        }
+        let mut found = None;
+        while s < max_len {
+            let geo = shoot(surface, r, &x, &t, step).ok()?;
+            let next = g(&geo.end, &geo.end_tangent, target);
+            if let Some((v, _)) = next.filter(|n| n.0 >= 0.0) {
+                // refine s in [s, s + step] by secant steps on g
+                let (mut lo, mut hi) = (0.0, step);
+                let (mut glo, mut ghi) = (g(&x, &t, target)?.0, v);
+                let mut hit = (s + step, next?.1, geo.end, geo.end_tangent);
+                for _ in 0..30 {
+                    let mid = if ghi > glo {
+                        lo - glo * (hi - lo) / (ghi - glo)
+                    } else {
+                        0.5 * (lo + hi)
+                    };
+                    let mid = mid.clamp(lo + 0.01 * (hi - lo), hi - 0.01 * (hi - lo));
+                    let gm = shoot(surface, r, &x, &t, mid).ok()?;
+                    let Some((v, alpha)) = g(&gm.end, &gm.end_tangent, target) else {
+                        lo = mid;
+                        continue;
+                    };
+                    hit = (s + mid, alpha, gm.end, gm.end_tangent);
+                    if v.abs() < 1e-12 * r || hi - lo < 1e-12 * r {
+                        break;
+                    }
+                    if v < 0.0 {
+                        lo = mid;
+                        glo = v;
+                    } else {
+                        hi = mid;
+                        ghi = v;
+                    }
+                }
+                found = Some(hit);
+                break;
+            }
+            x = geo.end;
+            t = geo.end_tangent;
+            s += step;
+        }
+        out.push(found?);
+    }
+    Some(out)
 }
