@@ -222,6 +222,9 @@ fn every_command_has_help() {
         &["import-urdf"],
         &["moment-arms"],
         &["path", "probe"],
+        &["muscle"],
+        &["muscle", "curves"],
+        &["fit-slack"],
     ] {
         let mut args = cmd.to_vec();
         args.push("--help");
@@ -488,4 +491,197 @@ fn export_osim_round_trip_through_the_cli_keeps_kinematics() {
         "{r}"
     );
     assert!(lossy.exists());
+}
+
+/// FLEX2 with a Millard model: 90 N, optimal fibre 15 mm, the given slack
+/// length (its path is 40-44 mm long over MCP flexion 90-0°).
+fn model_with_hill_flexor(dir: &std::path::Path, slack: f64) -> PathBuf {
+    let base = model_with_flexor(dir);
+    let text = std::fs::read_to_string(&base).unwrap_or_else(|e| panic!("{e}"));
+    let hill = format!(
+        "[muscle.hill]\nmax_isometric_force_N = 90.0\noptimal_fiber_length_m = 0.015\n\
+         tendon_slack_length_m = {slack}\n[muscle.hill.activation]\nminimum = 0.0\n\
+         [muscle.hill.model.millard2012]\n"
+    );
+    // insert after FLEX2's points (before the COND2 muscle)
+    let text = text.replacen(
+        "\n[[muscle]]\nname = \"COND2\"",
+        &format!("{hill}\n[[muscle]]\nname = \"COND2\""),
+        1,
+    );
+    let path = dir.join(format!("hill-{slack}.toml"));
+    std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    path
+}
+
+#[test]
+fn muscle_state_balances_and_curves_are_plotted() {
+    let d = temp_dir("muscle");
+    let model = model_with_hill_flexor(&d, 0.024);
+    let m = model.to_string_lossy().to_string();
+    for activation in ["0", "0.7"] {
+        let v = json(&[
+            "muscle",
+            "--model",
+            &m,
+            "--muscle",
+            "FLEX2",
+            "--set",
+            "mcp2_flex=80",
+            "--activation",
+            activation,
+            "--json",
+        ]);
+        let g = |k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k}: {v}"));
+        let cos = g("pennation_rad").cos();
+        // L = lT + lM cos α, and the tendon carries the fibre force
+        assert!(
+            (g("mt_length_m") - g("tendon_length_m") - g("fiber_length_m") * cos).abs() < 1e-12,
+            "{v}"
+        );
+        assert!(
+            (g("tendon_force_n") - (g("active_force_n") + g("passive_force_n")) * cos).abs() < 1e-7,
+            "{v}"
+        );
+        assert!((g("tendon_strain") - (g("tendon_length_m") / 0.024 - 1.0)).abs() < 1e-12);
+        assert!(g("tendon_force_n") > 0.0, "{v}");
+    }
+    fails_with(
+        &["muscle", "--model", &m, "--muscle", "FLX2"],
+        "did you mean 'FLEX2'",
+    );
+    fails_with(
+        &["muscle", "--model", &m, "--muscle", "COND2"],
+        "no Hill model",
+    );
+    fails_with(
+        &[
+            "muscle",
+            "--model",
+            &m,
+            "--muscle",
+            "FLEX2",
+            "--activation",
+            "2",
+        ],
+        "activation",
+    );
+    let out = d.join("plots");
+    let v = json(&[
+        "muscle",
+        "curves",
+        "--model",
+        &m,
+        "--muscle",
+        "FLEX2",
+        "--points",
+        "11",
+        "--out",
+        &out.to_string_lossy(),
+        "--json",
+    ]);
+    for key in [
+        "active_force_length",
+        "passive_force_length",
+        "force_velocity",
+        "tendon_force_strain",
+    ] {
+        assert_eq!(v[key]["x"].as_array().map(Vec::len), Some(11), "{key}");
+        let svg = std::fs::read_to_string(out.join(format!("{key}.svg")))
+            .unwrap_or_else(|e| panic!("{key}: {e}"));
+        assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+    }
+    // the default curves: f_L(1) = 1, f_V(0) = 1 (101 points: x = 1.0 and 0.0 are samples)
+    let v = json(&["muscle", "curves", "--json"]);
+    let at = |key: &str, x0: f64| -> f64 {
+        let xs = v[key]["x"].as_array().unwrap_or_else(|| panic!("{key}"));
+        let i = xs
+            .iter()
+            .position(|x| (x.as_f64().unwrap_or(f64::NAN) - x0).abs() < 1e-9)
+            .unwrap_or_else(|| panic!("{key} at {x0}"));
+        v[key]["y"][i].as_f64().unwrap_or(f64::NAN)
+    };
+    assert!((at("active_force_length", 1.0) - 1.0).abs() < 1e-9);
+    assert!((at("force_velocity", 0.0) - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn fit_slack_recovers_a_slack_length_from_a_torque_file() {
+    use digitus_fit::slack::{geometry, passive_torque, units};
+    use digitus_fit::torques::{TorqueMeasurement, to_csv};
+    let d = temp_dir("fit-slack");
+    let truth = model_with_hill_flexor(&d, 0.024);
+    let c = digitus_model::file::read(&truth)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .compile()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut data: Vec<TorqueMeasurement> = (0..=18)
+        .map(|i| TorqueMeasurement {
+            line: 0,
+            joint: "mcp2_flex".into(),
+            torque: 0.0,
+            posture: vec![("mcp2_flex".into(), (i as f64 * 5.0).to_radians())],
+        })
+        .collect();
+    let found = units(&c, &["FLEX2".to_string()]).unwrap_or_else(|e| panic!("{e}"));
+    let g = geometry(&c, &data, &[found[0].0]).unwrap_or_else(|e| panic!("{e}"));
+    let u = [found[0].1.clone()];
+    for (k, m) in data.iter_mut().enumerate() {
+        m.torque = passive_torque(&u, &g.lengths[k], &g.moment_arms[k])
+            .unwrap_or_else(|e| panic!("{e}"))
+            .0;
+    }
+    assert!(
+        data.iter().filter(|m| m.torque.abs() > 1e-3).count() > 5,
+        "the data must load the muscle"
+    );
+    let csv = d.join("torques.csv");
+    std::fs::write(&csv, to_csv(&data, &["mcp2_flex"])).unwrap_or_else(|e| panic!("{e}"));
+    let start = model_with_hill_flexor(&d, 0.0235);
+    let fitted = d.join("fitted.toml");
+    let v = json(&[
+        "fit-slack",
+        "--model",
+        &start.to_string_lossy(),
+        "--data",
+        &csv.to_string_lossy(),
+        "--muscles",
+        "FLEX2",
+        "--regularisation",
+        "0",
+        "--out",
+        &fitted.to_string_lossy(),
+        "--json",
+    ]);
+    let f = &v["fitted"][0];
+    let value = f["value"].as_f64().unwrap_or(f64::NAN);
+    assert!((value - 0.024).abs() < 1e-8, "{v}");
+    assert!(v["converged"].as_bool().unwrap_or(false));
+    let back = digitus_model::file::read(&fitted).unwrap_or_else(|e| panic!("{e}"));
+    let h = back
+        .muscles
+        .iter()
+        .find(|m| m.name == "FLEX2")
+        .and_then(|m| m.hill.as_ref())
+        .unwrap_or_else(|| panic!("FLEX2"));
+    assert_eq!(h.tendon_slack_length, value);
+    // a malformed row is reported with its line
+    let bad = d.join("bad.csv");
+    std::fs::write(
+        &bad,
+        "joint,torque_Nm,mcp2_flex_deg\nmcp2_flex,0.1,10\nmcp2_flex,abc,20\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    fails_with(
+        &[
+            "fit-slack",
+            "--model",
+            &start.to_string_lossy(),
+            "--data",
+            &bad.to_string_lossy(),
+            "--muscles",
+            "FLEX2",
+        ],
+        "line 3",
+    );
 }

@@ -120,6 +120,61 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The state of a muscle-tendon unit at a posture (static equilibrium
+    /// of its Hill model), or its curves (`digitus muscle curves`).
+    #[command(args_conflicts_with_subcommands = true)]
+    Muscle {
+        /// `curves`: the normalised force curves.
+        #[command(subcommand)]
+        command: Option<MuscleCommand>,
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Muscle name, e.g. FDPI.
+        #[arg(long)]
+        muscle: Option<String>,
+        /// Set a coordinate: NAME=DEGREES; repeatable. Others stay at
+        /// their defaults.
+        #[arg(long = "set", value_name = "COORD=DEG")]
+        set: Vec<String>,
+        /// Activation 0-1 (0: passive).
+        #[arg(long, default_value_t = 0.0)]
+        activation: f64,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Fit tendon slack lengths (and optionally other muscle parameters) to
+    /// measured passive joint torques (seed 002's method).
+    ///
+    /// DATA is a CSV: `joint,torque_Nm,<coordinate>_deg,...`, one row per
+    /// measurement: the coordinate the torque is about, the torque [N·m]
+    /// (positive in the coordinate's positive direction), and the posture
+    /// (other coordinates at their defaults). See docs/cli.md.
+    FitSlack {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The torque CSV.
+        #[arg(long, value_name = "TORQUES.csv")]
+        data: PathBuf,
+        /// The muscles to fit, comma-separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        muscles: Vec<String>,
+        /// Parameters fitted per muscle, comma-separated:
+        /// tendon_slack_length (default), max_isometric_force.
+        #[arg(long, value_delimiter = ',')]
+        parameters: Vec<String>,
+        /// Weight w [(N m)²] of the regulariser w·Σ(relative change)².
+        #[arg(long, default_value_t = 1e-6)]
+        regularisation: f64,
+        /// Write the model with the fitted values here (TOML).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Muscle-path tools.
     Path {
         /// The path tool.
@@ -175,6 +230,31 @@ pub enum PathCommand {
         /// The JSON file.
         file: PathBuf,
         /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// `digitus muscle ...`
+#[derive(Subcommand, Debug)]
+pub enum MuscleCommand {
+    /// The normalised curves (active and passive fibre force-length,
+    /// force-velocity, tendon force-strain) of a muscle, or OpenSim's
+    /// default Millard 2012 curves without --muscle, as JSON and SVG plots.
+    Curves {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Muscle name; OpenSim's default Millard curves if omitted.
+        #[arg(long)]
+        muscle: Option<String>,
+        /// Samples per curve.
+        #[arg(long, default_value_t = 101)]
+        points: usize,
+        /// Write one SVG plot per curve into this directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Print the curves as JSON on stdout.
         #[arg(long)]
         json: bool,
     },

@@ -1,7 +1,7 @@
 //! The commands: each takes parsed arguments and returns a [`Report`].
 
 use crate::Report;
-use crate::args::{Command, PathCommand};
+use crate::args::{Command, MuscleCommand, PathCommand};
 use crate::load;
 use anyhow::{Context, Result, bail};
 use digitus_body::{AxisMotion, LandmarkIndex, MassSpec, SegmentIndex, Skeleton};
@@ -81,6 +81,53 @@ pub fn run(command: &Command) -> Result<Report> {
         Command::Path {
             command: PathCommand::Probe { file, json: _ },
         } => probe_report(file),
+        Command::Muscle {
+            command:
+                Some(MuscleCommand::Curves {
+                    model,
+                    muscle,
+                    points,
+                    out,
+                    json: _,
+                }),
+            ..
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::muscle::curves(&m, muscle.as_deref(), *points, out.as_deref())
+        }
+        Command::Muscle {
+            command: None,
+            model,
+            muscle,
+            set,
+            activation,
+            json: _,
+        } => {
+            let name = muscle
+                .as_deref()
+                .context("give --muscle NAME (or `digitus muscle curves`)")?;
+            let c = load::model(model.model.as_deref())?.compile()?;
+            crate::muscle::state(&c, name, set, *activation)
+        }
+        Command::FitSlack {
+            model,
+            data,
+            muscles,
+            parameters,
+            regularisation,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::muscle::fit_slack(
+                &m,
+                data,
+                muscles,
+                parameters,
+                *regularisation,
+                out.as_deref(),
+            )
+        }
         Command::ImportOsim {
             file,
             out,
@@ -302,6 +349,16 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::ImportUrdf { json, .. }
         | Command::ImportOsim { json, .. }
         | Command::MomentArms { json, .. }
+        | Command::FitSlack { json, .. }
+        | Command::Muscle {
+            command: None,
+            json,
+            ..
+        }
+        | Command::Muscle {
+            command: Some(MuscleCommand::Curves { json, .. }),
+            ..
+        }
         | Command::Path {
             command: PathCommand::Probe { json, .. },
         } => *json,

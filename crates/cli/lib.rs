@@ -7,6 +7,8 @@
 pub mod args;
 pub mod commands;
 pub mod load;
+pub mod muscle;
+pub mod plot;
 pub mod probe;
 
 /// The result of a command.

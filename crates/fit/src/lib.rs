@@ -9,11 +9,12 @@
 //! by a QR factorisation (faer), which never forms JᵀJ. The trial point is
 //! projected onto the box and accepted when the actual decrease of the cost
 //! is a fair share of the decrease the linear model predicts (gain ratio
-//! ρ > 10⁻³); λ then shrinks by max(1/3, 1 − (2ρ − 1)³), otherwise it grows
-//! by a doubling factor (Nielsen 1999, as in Madsen, Nielsen & Tingleff
-//! 2004, "Methods for non-linear least squares problems", §3.2). D holds
-//! the column norms of J (Moré 1978), so the method is invariant to the
-//! parameters' units.
+//! ρ > 10⁻³); λ then shrinks by max(1/10, 1 − (2ρ − 1)³), otherwise it
+//! grows by a doubling factor (Nielsen 1999, as in Madsen, Nielsen &
+//! Tingleff 2004, "Methods for non-linear least squares problems", §3.2,
+//! whose floor is 1/3; 1/10 recovers faster after early rejections). D
+//! holds the column norms of J (Moré 1978), so the method is invariant to
+//! the parameters' units; λ starts at 0.1 (relative to D²).
 //!
 //! The result carries each parameter's standard error from the Jacobian at
 //! the solution, σᵢ = √(s² [(JᵀJ)⁻¹]ᵢᵢ) with s² = ‖r‖²/(m − n).
@@ -53,8 +54,8 @@ pub struct Options {
     /// Stop when a step changes every parameter by less than this times
     /// (|pᵢ| + this).
     pub step_tolerance: Real,
-    /// Stop when an accepted step lowers the cost by less than this
-    /// fraction.
+    /// Stop when an accepted step lowers the cost, or the linear model
+    /// predicts it would lower it, by less than this fraction.
     pub cost_tolerance: Real,
 }
 
@@ -64,7 +65,7 @@ impl Default for Options {
             max_iterations: 100,
             gradient_tolerance: 1e-12,
             step_tolerance: 1e-12,
-            cost_tolerance: 1e-15,
+            cost_tolerance: 1e-12,
         }
     }
 }
@@ -219,7 +220,7 @@ pub fn levenberg_marquardt(
             break;
         }
         if lambda < 0.0 {
-            lambda = 1e-3;
+            lambda = 0.1;
         }
         // inner loop: try steps until one is accepted
         loop {
@@ -252,6 +253,11 @@ pub fn levenberg_marquardt(
             let small_step = (0..n).all(|k| {
                 step[k].abs() <= options.step_tolerance * (p[k].abs() + options.step_tolerance)
             });
+            // the linear model promises no worthwhile decrease: converged
+            if predicted.abs() <= options.cost_tolerance * cost {
+                stop = Stop::Cost;
+                break 'outer;
+            }
             evaluations += 1;
             let trial_cost = match evaluate(&trial, &mut r_trial, None) {
                 Ok(()) => sum_sq(&r_trial),
@@ -272,7 +278,7 @@ pub fn levenberg_marquardt(
                 evaluations += 1;
                 let old = cost;
                 cost = sum_sq(&r);
-                lambda *= (1.0 / 3.0_f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                lambda *= (0.1_f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
                 if small_step {
                     stop = Stop::Step;

@@ -20,6 +20,7 @@ use digitus_math::Real;
 use digitus_model::CompiledModel;
 use digitus_muscle::{FiberState, HillMuscle, Status};
 use faer::Mat;
+use rayon::prelude::*;
 
 /// A muscle parameter that can be fitted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -249,10 +250,24 @@ pub fn passive_torque(
     lengths: &[Real],
     moment_arms: &[Real],
 ) -> Result<(Real, Vec<FiberState>), String> {
+    passive_torque_near(units, lengths, moment_arms, None)
+}
+
+/// [`passive_torque`] with each equilibrium started from a fibre-length
+/// guess [m].
+pub fn passive_torque_near(
+    units: &[HillMuscle],
+    lengths: &[Real],
+    moment_arms: &[Real],
+    guesses: Option<&[Real]>,
+) -> Result<(Real, Vec<FiberState>), String> {
     let mut t = 0.0;
     let mut states = Vec::with_capacity(units.len());
-    for ((u, l), r) in units.iter().zip(lengths).zip(moment_arms) {
-        let s = u.equilibrium(*l, 0.0).map_err(|e| e.to_string())?;
+    for (i, ((u, l), r)) in units.iter().zip(lengths).zip(moment_arms).enumerate() {
+        let guess = guesses.map(|g| g[i]);
+        let s = u
+            .equilibrium_near(*l, 0.0, guess)
+            .map_err(|e| e.to_string())?;
         t += s.tendon_force * r;
         states.push(s);
     }
@@ -266,6 +281,8 @@ struct SlackProblem<'a> {
     geometry: &'a Geometry,
     measured: Vec<Real>,
     weight: Real,
+    /// Fibre lengths of the last evaluation, [measurement][muscle].
+    warm: std::sync::Mutex<Vec<Vec<Real>>>,
 }
 
 impl SlackProblem<'_> {
@@ -309,33 +326,52 @@ impl Problem for SlackProblem<'_> {
         let units = self.units_at(p)?;
         let np = self.parameters.len();
         let n_data = self.measured.len();
-        for k in 0..n_data {
-            let (t, states) = passive_torque(
-                &units,
-                &self.geometry.lengths[k],
-                &self.geometry.moment_arms[k],
-            )?;
-            r[k] = t - self.measured[k];
-            if let Some(j) = jacobian.as_deref_mut() {
-                for (i, (u, s)) in units.iter().zip(&states).enumerate() {
-                    let arm = self.geometry.moment_arms[k][i];
-                    for (c, par) in self.parameters.iter().enumerate() {
-                        j[(k, i * np + c)] = arm
-                            * match par {
+        let want_jacobian = jacobian.is_some();
+        // each measurement on its own (rayon): the torque residual and,
+        // when asked, its Jacobian row
+        // fibre lengths of the last evaluation start this one's equilibria
+        let warm = self.warm.lock().map(|w| w.clone()).unwrap_or_default();
+        let rows: Vec<(Real, Vec<Real>, Vec<Real>)> = (0..n_data)
+            .into_par_iter()
+            .map(|k| {
+                let arms = &self.geometry.moment_arms[k];
+                let guess = warm.get(k).map(Vec::as_slice);
+                let (t, states) =
+                    passive_torque_near(&units, &self.geometry.lengths[k], arms, guess)?;
+                let mut row = Vec::new();
+                if want_jacobian {
+                    row.reserve(units.len() * np);
+                    for (i, (u, s)) in units.iter().zip(&states).enumerate() {
+                        for par in self.parameters {
+                            let d = match par {
                                 Parameter::TendonSlackLength => {
                                     u.tendon_force_slack_sensitivity(s, 0.0)
                                 }
+                                Parameter::MaxIsometricForce if s.status == Status::Slack => 0.0,
                                 Parameter::MaxIsometricForce => {
-                                    if s.status == Status::Slack {
-                                        0.0
-                                    } else {
-                                        s.tendon_force / u.params.max_isometric_force
-                                    }
+                                    s.tendon_force / u.params.max_isometric_force
                                 }
                             };
+                            row.push(arms[i] * d);
+                        }
                     }
                 }
+                let fibres = states.iter().map(|s| s.fiber_length).collect();
+                Ok((t - self.measured[k], row, fibres))
+            })
+            .collect::<Result<_, String>>()?;
+        let mut next = Vec::with_capacity(n_data);
+        for (k, (res, row, fibres)) in rows.into_iter().enumerate() {
+            next.push(fibres);
+            r[k] = res;
+            if let Some(j) = jacobian.as_deref_mut() {
+                for (c, v) in row.into_iter().enumerate() {
+                    j[(k, c)] = v;
+                }
             }
+        }
+        if let Ok(mut w) = self.warm.lock() {
+            *w = next;
         }
         let sw = self.weight.sqrt();
         for (i, (v, v0)) in p.iter().zip(&self.start).enumerate() {
@@ -357,6 +393,21 @@ pub fn fit_passive(
     data: &[TorqueMeasurement],
     spec: &FitSpec,
 ) -> Result<FitReport, SlackError> {
+    let found = units(model, &spec.muscles)?;
+    let indices: Vec<usize> = found.iter().map(|(m, _)| *m).collect();
+    let geometry = geometry(model, data, &indices)?;
+    let units: Vec<HillMuscle> = found.into_iter().map(|(_, u)| u).collect();
+    fit_with_geometry(units, &geometry, data, spec)
+}
+
+/// The fit itself, given the units (in `spec.muscles` order) and their
+/// path geometry at every measurement (from [`geometry`]).
+pub fn fit_with_geometry(
+    units: Vec<HillMuscle>,
+    geometry: &Geometry,
+    data: &[TorqueMeasurement],
+    spec: &FitSpec,
+) -> Result<FitReport, SlackError> {
     if spec.muscles.is_empty() || spec.parameters.is_empty() {
         return Err(SlackError::Input(
             "name at least one muscle and one parameter".into(),
@@ -369,10 +420,15 @@ pub fn fit_passive(
             spec.bound_factor, spec.regularisation
         )));
     }
-    let found = units(model, &spec.muscles)?;
-    let indices: Vec<usize> = found.iter().map(|(m, _)| *m).collect();
-    let geometry = geometry(model, data, &indices)?;
-    let units: Vec<HillMuscle> = found.into_iter().map(|(_, u)| u).collect();
+    if units.len() != spec.muscles.len() || geometry.lengths.len() != data.len() {
+        return Err(SlackError::Input(format!(
+            "{} units for {} muscles, geometry of {} measurements for {}",
+            units.len(),
+            spec.muscles.len(),
+            geometry.lengths.len(),
+            data.len()
+        )));
+    }
     let start: Vec<Real> = units
         .iter()
         .flat_map(|u| {
@@ -386,21 +442,25 @@ pub fn fit_passive(
         units,
         parameters: &spec.parameters,
         start: start.clone(),
-        geometry: &geometry,
+        geometry,
         measured: data.iter().map(|d| d.torque).collect(),
         weight: spec.regularisation,
+        warm: std::sync::Mutex::new(Vec::new()),
     };
     let lower: Vec<Real> = start.iter().map(|v| v * spec.bound_factor).collect();
     let upper: Vec<Real> = start.iter().map(|v| v / spec.bound_factor).collect();
     let fit = levenberg_marquardt(&problem, &start, &lower, &upper, &spec.options)?;
-    let rms = |p: &[Real]| -> Result<Real, SlackError> {
-        let mut r = vec![0.0; problem.n_residuals()];
-        problem
-            .evaluate(p, &mut r, None)
-            .map_err(|e| SlackError::Fit(FitError::Evaluation(e)))?;
-        let n = data.len();
-        Ok((r[..n].iter().map(|x| x * x).sum::<Real>() / n as Real).sqrt())
-    };
+    // torque RMS from the sums of squares, less the regulariser's share
+    // (zero at the start)
+    let regulariser: Real = fit
+        .parameters
+        .iter()
+        .zip(&start)
+        .map(|(v, v0)| spec.regularisation * ((v - v0) / v0).powi(2))
+        .sum();
+    let n = data.len() as Real;
+    let rms_start = (fit.initial_sum_of_squares / n).sqrt();
+    let rms = ((fit.sum_of_squares - regulariser).max(0.0) / n).sqrt();
     let np = spec.parameters.len();
     let fitted = (0..start.len())
         .map(|k| Fitted {
@@ -416,8 +476,8 @@ pub fn fit_passive(
     Ok(FitReport {
         fitted,
         measurements: data.len(),
-        rms_start: rms(&start)?,
-        rms: rms(&fit.parameters)?,
+        rms_start,
+        rms,
         iterations: fit.iterations,
         stop: fit.stop,
     })

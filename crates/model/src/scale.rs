@@ -14,7 +14,10 @@
 //! points and obstacle frames; obstacle sizes follow HB;
 //! masses and inertias are recomputed from the scaled solids (explicit
 //! inertias are stretched affinely, see `MassProperties::scaled`). Joint
-//! orientations are kept.
+//! orientations are kept. A muscle's optimal fibre length and tendon slack
+//! length scale with its muscle-tendon length at the default posture,
+//! l₀ᴹ' = l₀ᴹ L'/L and lₛᵀ' = lₛᵀ L'/L, as OpenSim's scale tool does
+//! (Muscle::postScale), so the fibre works at the same normalised length.
 
 use crate::error::ModelError;
 use crate::model::Model;
@@ -153,6 +156,32 @@ pub fn scale_model(model: &Model, subject: Subject) -> Result<Model, ModelError>
         }
         if let Some(t) = &mut m.origin_on {
             t.distal_length *= sl;
+        }
+    }
+    // Hill models: optimal fibre and tendon slack lengths keep their share
+    // of the muscle-tendon length at the default posture (OpenSim's
+    // Muscle::postScale)
+    if out.muscles.iter().any(|m| m.hill.is_some()) {
+        let before = model.compile()?;
+        let after = out.compile()?;
+        let length = |c: &crate::model::CompiledModel, m: usize| -> Result<Real, ModelError> {
+            let sk = &c.skeleton;
+            let poses = sk
+                .poses(&sk.default_q())
+                .map_err(|e| ModelError::Subject(e.to_string()))?;
+            c.muscle_geometry(&poses, m).map(|g| g.length).map_err(|e| {
+                ModelError::Subject(format!(
+                    "muscle '{}': its length at the default posture is needed to scale its Hill model: {e}",
+                    c.muscles[m].name
+                ))
+            })
+        };
+        for (i, m) in out.muscles.iter_mut().enumerate() {
+            if let Some(h) = &mut m.hill {
+                let k = length(&after, i)? / length(&before, i)?;
+                h.optimal_fiber_length *= k;
+                h.tendon_slack_length *= k;
+            }
         }
     }
     // mechanisms relate angles and joint torques: they do not change with size

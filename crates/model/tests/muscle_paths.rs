@@ -142,3 +142,36 @@ fn crossed_coordinates_are_the_joints_between_its_segments() {
         );
     }
 }
+
+/// Scaling keeps a Hill model's fibre and tendon at the same share of the
+/// muscle-tendon length: uniform scaling by k multiplies l₀ᴹ and lₛᵀ by k.
+#[test]
+fn scaling_scales_optimal_fibre_and_tendon_slack_lengths() {
+    let mut base = extensor_model();
+    base.muscles[0].hill = Some(digitus_muscle::MuscleTendon {
+        max_isometric_force: 40.0,
+        optimal_fiber_length: 0.02,
+        tendon_slack_length: 0.03,
+        pennation_at_optimal: 0.0,
+        max_contraction_velocity: 10.0,
+        activation: Default::default(),
+        model: digitus_muscle::HillModel::Millard2012(Default::default()),
+    });
+    let k = 1.15;
+    let big = scale_model(
+        &base,
+        Subject::new(0.182 * k, 0.085 * k).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let h = big.muscles[0]
+        .hill
+        .as_ref()
+        .unwrap_or_else(|| panic!("hill"));
+    assert!(
+        (h.optimal_fiber_length - 0.02 * k).abs() < 1e-12,
+        "{}",
+        h.optimal_fiber_length
+    );
+    assert!((h.tendon_slack_length - 0.03 * k).abs() < 1e-12);
+    assert_eq!(h.max_isometric_force, 40.0);
+}

@@ -388,6 +388,19 @@ impl<C: MuscleCurves> HillMuscle<C> {
     /// fibre at its minimum length, or a slack unit (zero force, the fibre
     /// as long as a slack tendon allows).
     pub fn equilibrium(&self, mt_length: Real, activation: Real) -> Result<FiberState, UnitError> {
+        self.equilibrium_near(mt_length, activation, None)
+    }
+
+    /// [`equilibrium`](Self::equilibrium) with Newton started from a fibre
+    /// length guess [m] (e.g. the solution at a nearby length), when the
+    /// guess lies inside the bracket; the result is the same root to the
+    /// tolerance, found in fewer iterations.
+    pub fn equilibrium_near(
+        &self,
+        mt_length: Real,
+        activation: Real,
+        fiber_length_guess: Option<Real>,
+    ) -> Result<FiberState, UnitError> {
         self.check_inputs(mt_length, activation)?;
         let p = &self.params;
         let ls = p.tendon_slack_length;
@@ -448,7 +461,10 @@ impl<C: MuscleCurves> HillMuscle<C> {
         // strain (near the rigid-tendon solution), bisection when a step
         // leaves the bracket
         let (mut a, mut b) = (x_min, x_max);
-        let mut x = x_max - 0.01 * ls;
+        let mut x = match fiber_length_guess {
+            Some(lm) if lm.is_finite() && lm > self.min_fiber_length => self.along(lm),
+            _ => x_max - 0.01 * ls,
+        };
         if !(x > a && x < b) {
             x = 0.5 * (a + b);
         }
