@@ -183,9 +183,7 @@ fn arms_forces_are_imported_with_their_parameters() {
         .unwrap_or_else(|| panic!("no limits"));
     assert_eq!(lim.coordinate, "deviation");
     assert!((lim.range[1] - 0.349_065_850_398_866_f64.to_radians()).abs() < 1e-15);
-    assert!(
-        (lim.stiffness[1] - 3_013.534_548_848_03 * 180.0 / std::f64::consts::PI).abs() < 1e-9
-    );
+    assert!((lim.stiffness[1] - 3_013.534_548_848_03 * 180.0 / std::f64::consts::PI).abs() < 1e-9);
     let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
     let q = c.skeleton.default_q();
     let tau = c
