@@ -33,7 +33,8 @@
 //!   clips the tube; the cylinder guess then gets a hint on the axis side
 //!   (`q.hint` is not used: the side is the hole's). The solution is
 //!   accepted only if the path does thread the hole: it crosses z = 0,
-//!   and every crossing has ρ < R. If that start fails, the single
+//!   and every crossing has ρ < R. If neither that start nor the double
+//!   contacts below give a path, the single
 //!   contacts that cross the neck (the inner equator) are found by a scan
 //!   of the crossing angle there ([`neck_starts`]): where the hole is
 //!   small the saddle at the neck makes the geodesic shot from the enter
@@ -213,32 +214,35 @@ pub fn wrap_torus(
         None,
         &mut reentering,
     );
-    // a single contact across the neck, from the scan of its crossing angle
-    let single = match single {
-        Ok(w) => Ok(w),
-        Err(e) => {
-            let starts = neck_starts(&surface, &a, &b);
-            if starts.is_empty() {
-                Err(e)
-            } else {
-                wrap_implicit_geodesics(&surface, r, &free, &starts, &threads, &mut reentering)
-            }
-        }
-    };
     // the split at the pivot only if no single contact threads the hole
     let pivot = pivot.filter(|_| single.is_err());
     let guesses = double_guesses(big, r, &free, None, pivot, &reentering);
-    if guesses.is_empty() {
-        return single;
-    }
     let threads_double = |_: &Wrap, points: &[Vec3]| {
         let mut path = vec![a];
         path.extend_from_slice(points);
         path.push(b);
         threads_polyline(big, &path)
     };
-    let double = wrap_implicit_double_checked(&surface, r, &free, &guesses, &threads_double);
-    shorter(&a, &b, single, double)
+    let found = if guesses.is_empty() {
+        single
+    } else {
+        let double = wrap_implicit_double_checked(&surface, r, &free, &guesses, &threads_double);
+        shorter(&a, &b, single, double)
+    };
+    // nothing threads the hole from these starts: a single contact across
+    // the neck, from the scan of its crossing angle (the costlier search)
+    match found {
+        Ok(w) => Ok(w),
+        Err(e) => {
+            let starts = neck_starts(&surface, &a, &b);
+            if starts.is_empty() {
+                return Err(e);
+            }
+            let mut ignored = Vec::new();
+            wrap_implicit_geodesics(&surface, r, &free, &starts, &threads, &mut ignored)
+                .map_err(|_| e)
+        }
+    }
 }
 
 /// The shorter of two answers (an error only if both are).
