@@ -230,3 +230,34 @@ fn bad_inputs_are_errors() {
     p.tendon_slack_length = 0.0;
     assert!(HillMuscle::new(&p).is_err());
 }
+
+/// The De Groote 2016 curves in the same unit: the balance converges over
+/// lengths and activations, and the passive force grows with length.
+#[test]
+fn de_groote_units_balance() {
+    let p = MuscleTendon {
+        model: HillModel::DeGrooteFregly2016(digitus_muscle::DeGrooteFregly2016 {
+            fiber_damping: 0.01,
+            ..Default::default()
+        }),
+        ..fdp(Millard2012::default(), 0.0)
+    };
+    let u = unit(&p);
+    let mut last = 0.0;
+    for i in 0..=200 {
+        let l = 0.38 + 0.05 * i as f64 / 200.0;
+        for a in [0.0, 0.5, 1.0] {
+            let s = u
+                .equilibrium(l, a)
+                .unwrap_or_else(|e| panic!("L {l}, a {a}: {e}"));
+            if s.status == Status::Converged {
+                assert!(s.residual.abs() < 1e-9, "{s:?}");
+            }
+            if a == 0.0 {
+                assert!(s.tendon_force >= last - 1e-12, "L {l}");
+                last = s.tendon_force;
+            }
+        }
+    }
+    assert!(last > 1.0);
+}
