@@ -167,3 +167,47 @@ fn gravity_torque_equals_static_moment_of_the_finger() {
         }
     }
 }
+
+/// Forward dynamics with prescribed coordinates (wrist flexion and MCP
+/// abduction given accelerations) is consistent with inverse dynamics: the
+/// full q̈ it returns, fed to RNEA, gives back the applied generalised
+/// forces on every free coordinate, and the prescribed q̈ exactly.
+#[test]
+fn prescribed_forward_dynamics_agrees_with_inverse_dynamics() {
+    let c = hand::default_hand()
+        .compile()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let s = &c.skeleton;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+    let g = Vec3::new(9.81, 0.0, 0.0);
+    let idx = |n: &str| s.coordinate(n).unwrap_or_else(|| panic!("{n}"));
+    for _ in 0..20 {
+        let q = random_posture(s, &mut rng);
+        let qdot: Vec<Real> = (0..q.len()).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let tau: Vec<Real> = (0..q.len())
+            .map(|_| rng.random_range(-0.01..0.01))
+            .collect();
+        let prescribed = [(idx("wrist_flex"), 3.0), (idx("mcp3_abd"), -1.5)];
+        let fd = s
+            .forward_dynamics_prescribed(&q, &qdot, &tau, &g, &prescribed)
+            .unwrap_or_else(|e| panic!("{e}"));
+        for (p, a) in prescribed {
+            assert_eq!(fd.qddot[p.index()], a);
+        }
+        let back = s
+            .inverse_dynamics(&q, &qdot, &fd.qddot, &g, &[])
+            .unwrap_or_else(|e| panic!("{e}"));
+        for k in 0..q.len() {
+            let ck = digitus_body::CoordinateIndex(k);
+            if s.is_free(ck) && !prescribed.iter().any(|(p, _)| *p == ck) {
+                assert!(
+                    (back[k] - tau[k]).abs() < 1e-9 * (1.0 + tau[k].abs()),
+                    "{}: {} vs {}",
+                    s.coordinates()[k].name,
+                    back[k],
+                    tau[k]
+                );
+            }
+        }
+    }
+}

@@ -212,7 +212,32 @@ impl Skeleton {
         tau: &[Real],
         gravity_g: &Vec3,
     ) -> Result<ForwardDynamics, BodyError> {
+        self.forward_dynamics_prescribed(q, qdot, tau, gravity_g, &[])
+    }
+
+    /// Forward dynamics with some independent coordinates' accelerations
+    /// prescribed (a motion imposed by a protocol): the others solve
+    /// `M_ff q̈_f = τ_f − b_f − M_fp q̈_p`. `prescribed` lists (coordinate,
+    /// q̈) pairs; a coupled coordinate cannot be prescribed.
+    pub fn forward_dynamics_prescribed(
+        &self,
+        q: &[Real],
+        qdot: &[Real],
+        tau: &[Real],
+        gravity_g: &Vec3,
+        prescribed: &[(crate::CoordinateIndex, Real)],
+    ) -> Result<ForwardDynamics, BodyError> {
         self.check_input("tau", tau)?;
+        for (c, a) in prescribed {
+            if c.index() >= self.n_coordinates() || self.is_coupled(*c) || !a.is_finite() {
+                return Err(BodyError::NonFinite {
+                    what: format!(
+                        "prescribed acceleration of coordinate {}: it must be an independent coordinate with a finite value",
+                        c.index()
+                    ),
+                });
+            }
+        }
         let poses = self.poses(q)?;
         let mut qdot = qdot.to_vec();
         self.check_input("qdot", &qdot)?;
@@ -222,12 +247,19 @@ impl Skeleton {
         let zero = vec![0.0; self.n_coordinates()];
         let b = self.rnea(&poses, &inertia, &qdot, &zero, gravity_g, &[]);
         let m = self.crba(&poses, inertia);
+        let is_prescribed = |c: usize| prescribed.iter().any(|(p, _)| p.index() == c);
         let free: Vec<usize> = (0..self.n_coordinates())
-            .filter(|&c| self.is_free(crate::CoordinateIndex(c)))
+            .filter(|&c| self.is_free(crate::CoordinateIndex(c)) && !is_prescribed(c))
             .collect();
         let nf = free.len();
         let mff = DMat::from_fn(nf, nf, |i, j| m[(free[i], free[j])]);
-        let rhs = DVec::from_fn(nf, |i, _| tau[free[i]] - b[free[i]]);
+        let rhs = DVec::from_fn(nf, |i, _| {
+            let coupling: Real = prescribed
+                .iter()
+                .map(|(p, a)| m[(free[i], p.index())] * a)
+                .sum();
+            tau[free[i]] - b[free[i]] - coupling
+        });
         let chol = mff
             .cholesky()
             .ok_or_else(|| BodyError::SingularMassMatrix {
@@ -241,6 +273,9 @@ impl Skeleton {
         let mut qddot = vec![0.0; self.n_coordinates()];
         for (i, &c) in free.iter().enumerate() {
             qddot[c] = x[i];
+        }
+        for (p, a) in prescribed {
+            qddot[p.index()] = *a;
         }
         // dependent coordinates: q̈_dep = g' q̈_ind + g'' q̇_ind²
         for (d, src) in self.sources.iter().enumerate() {
