@@ -68,6 +68,11 @@ pub enum ModelError {
     /// A subject size outside the physical range.
     #[error("{0}")]
     Subject(String),
+    /// A computation on a valid model failed at a state (a path that
+    /// cannot be wrapped, a muscle without equilibrium); the message says
+    /// which element.
+    #[error("{0}")]
+    Evaluation(String),
     /// Reading or writing a file failed.
     #[error("{path}: {error}")]
     Io {

@@ -7,8 +7,8 @@
 
 use crate::error::{Location, ModelError};
 use crate::mechanism::{
-    Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointSpringDamper, Mechanism,
-    MechanismKind, SegmentFrame,
+    Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointExponential, JointSpringDamper,
+    Mechanism, MechanismKind, MusclePassive, SegmentFrame,
 };
 use crate::model::Model;
 use crate::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind, TendonOrigin};
@@ -293,6 +293,35 @@ struct FileMechanism {
     limits: Option<Vec<FileLimit>>,
     #[serde(default, rename = "bushing", skip_serializing_if = "Option::is_none")]
     bushings: Option<Vec<FileBushing>>,
+    #[serde(
+        default,
+        rename = "exponential",
+        skip_serializing_if = "Option::is_none"
+    )]
+    exponentials: Option<Vec<FileExponential>>,
+    /// muscle_passive: the muscles (all with Hill models if omitted)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    muscles: Option<Vec<String>>,
+    /// muscle_passive: false replaces the forces by single-joint curves
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    length_dependent: Option<bool>,
+    /// muscle_passive: the posture the single-joint curves are sampled at
+    /// (degrees; metres for translational coordinates)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reference_deg: Option<std::collections::BTreeMap<String, Real>>,
+}
+
+/// τ = k₁(e^(−k₂(q − q₁)) − 1) − k₃(e^(k₄(q − q₂)) − 1) − c q̇
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileExponential {
+    coordinate: S<String>,
+    /// [k₁ N·m, k₂ 1/rad, q₁ deg]
+    extension: [Real; 3],
+    /// [k₃ N·m, k₄ 1/rad, q₂ deg]
+    flexion: [Real; 3],
+    #[serde(default)]
+    damping_nms_per_rad: Real,
 }
 
 /// A coordinate-limit force: rotational keys with `range_deg`,
@@ -701,6 +730,11 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             ("coupler", m.couplers.is_some()),
             ("limit", m.limits.is_some()),
             ("bushing", m.bushings.is_some()),
+            ("exponential", m.exponentials.is_some()),
+            (
+                "muscles/length_dependent/reference_deg",
+                m.muscles.is_some() || m.length_dependent.is_some() || m.reference_deg.is_some(),
+            ),
         ];
         let own = match kind {
             "gravity" => "forearm/gravity_m_s2",
@@ -708,6 +742,8 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             "coordinate_coupling" => "coupler",
             "coordinate_limit" => "limit",
             "bushing" => "bushing",
+            "joint_exponential" => "exponential",
+            "muscle_passive" => "muscles/length_dependent/reference_deg",
             _ => "",
         };
         if let Some((key, _)) = present.iter().find(|(k, p)| *p && *k != own) {
@@ -821,11 +857,48 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
                     })
                     .collect(),
             ),
+            "joint_exponential" => MechanismKind::JointExponential(
+                m.exponentials
+                    .iter()
+                    .flatten()
+                    .map(|e| JointExponential {
+                        coordinate: e.coordinate.get_ref().clone(),
+                        extension: [e.extension[0], e.extension[1], e.extension[2].to_radians()],
+                        flexion: [e.flexion[0], e.flexion[1], e.flexion[2].to_radians()],
+                        damping: e.damping_nms_per_rad,
+                    })
+                    .collect(),
+            ),
+            "muscle_passive" => {
+                let mut reference = Vec::new();
+                for (name, v) in m.reference_deg.iter().flatten() {
+                    let c = spec
+                        .coordinates
+                        .iter()
+                        .find(|c| &c.name == name)
+                        .ok_or_else(|| {
+                            fail(
+                                m.kind.span(),
+                                format!("reference_deg: unknown coordinate '{name}'"),
+                            )
+                        })?;
+                    let v = match c.motion {
+                        AxisMotion::Rotation => v.to_radians(),
+                        AxisMotion::Translation => *v,
+                    };
+                    reference.push((name.clone(), v));
+                }
+                MechanismKind::MusclePassive(MusclePassive {
+                    muscles: m.muscles.clone().unwrap_or_default(),
+                    length_dependent: m.length_dependent.unwrap_or(true),
+                    reference,
+                })
+            }
             other => {
                 return Err(fail(
                     m.kind.span(),
                     format!(
-                        "key 'kind': expected gravity, joint_viscoelastic, coordinate_coupling, coordinate_limit or bushing, got \"{other}\""
+                        "key 'kind': expected gravity, joint_viscoelastic, coordinate_coupling, coordinate_limit, bushing, joint_exponential or muscle_passive, got \"{other}\""
                     ),
                 ));
             }
@@ -1202,6 +1275,10 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                     springs: None,
                     limits: None,
                     bushings: None,
+                    exponentials: None,
+                    muscles: None,
+                    length_dependent: None,
+                    reference_deg: None,
                 };
                 match &m.kind {
                     MechanismKind::Gravity(Gravity::Forearm(o)) => {
@@ -1255,6 +1332,49 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                                 })
                                 .collect(),
                         )
+                    }
+                    MechanismKind::JointExponential(list) => {
+                        out.exponentials = Some(
+                            list.iter()
+                                .map(|e| FileExponential {
+                                    coordinate: sp(e.coordinate.clone()),
+                                    extension: [
+                                        e.extension[0],
+                                        e.extension[1],
+                                        tidy_deg(e.extension[2].to_degrees()),
+                                    ],
+                                    flexion: [
+                                        e.flexion[0],
+                                        e.flexion[1],
+                                        tidy_deg(e.flexion[2].to_degrees()),
+                                    ],
+                                    damping_nms_per_rad: e.damping,
+                                })
+                                .collect(),
+                        )
+                    }
+                    MechanismKind::MusclePassive(mp) => {
+                        out.muscles = Some(mp.muscles.clone());
+                        out.length_dependent = Some(mp.length_dependent);
+                        out.reference_deg = Some(
+                            mp.reference
+                                .iter()
+                                .map(|(name, v)| {
+                                    let rotational = model
+                                        .skeleton
+                                        .coordinates
+                                        .iter()
+                                        .find(|c| &c.name == name)
+                                        .is_none_or(|c| c.motion == AxisMotion::Rotation);
+                                    let v = if rotational {
+                                        tidy_deg(v.to_degrees())
+                                    } else {
+                                        *v
+                                    };
+                                    (name.clone(), v)
+                                })
+                                .collect(),
+                        );
                     }
                     MechanismKind::CoordinateCoupling(list) => {
                         out.couplers = Some(

@@ -26,8 +26,8 @@ mod scale;
 
 pub use error::ModelError;
 pub use mechanism::{
-    Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointSpringDamper, Mechanism,
-    MechanismKind, STANDARD_GRAVITY, SegmentFrame,
+    Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointExponential, JointSpringDamper,
+    Mechanism, MechanismKind, MusclePassive, STANDARD_GRAVITY, SegmentFrame,
 };
 pub use model::{CompiledModel, Model, MuscleGeometry};
 pub use scale::{Subject, scale_model};

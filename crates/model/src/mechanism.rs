@@ -136,6 +136,51 @@ pub struct Bushing {
     pub translational_damping: Vec3,
 }
 
+/// A double-exponential elastic joint torque with linear damping, the form
+/// Kamper et al. 2002 fitted to finger joints (seed 002 §2.3):
+/// τ = k₁ (e^(−k₂ (q − q₁)) − 1) − k₃ (e^(k₄ (q − q₂)) − 1) − c q̇.
+/// The first term resists extension below q₁, the second flexion beyond q₂.
+/// No values are built in: a model file gives them per coordinate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointExponential {
+    /// Coordinate name.
+    pub coordinate: String,
+    /// Extension-side amplitude k₁ [N·m] and rate k₂ [1/rad], onset q₁ [rad].
+    pub extension: [Real; 3],
+    /// Flexion-side amplitude k₃ [N·m] and rate k₄ [1/rad], onset q₂ [rad].
+    pub flexion: [Real; 3],
+    /// Damping c [N·m·s/rad].
+    pub damping: Real,
+}
+
+impl JointExponential {
+    /// τ(q, q̇) [N·m].
+    pub fn torque(&self, q: Real, qdot: Real) -> Real {
+        let [k1, k2, q1] = self.extension;
+        let [k3, k4, q2] = self.flexion;
+        k1 * ((-k2 * (q - q1)).exp() - 1.0)
+            - k3 * ((k4 * (q - q2)).exp() - 1.0)
+            - self.damping * qdot
+    }
+}
+
+/// The passive (zero-activation) forces of muscles with Hill models,
+/// applied through their moment arms: τ_q = Σᵢ Fᵀᵢ rᵢ,q. With
+/// `length_dependent` false they are replaced, as seed 002 does for its
+/// comparison, by one torque-angle curve per crossed coordinate, equal to
+/// the muscles' torque about it with the `reference` posture elsewhere.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MusclePassive {
+    /// The muscles; empty: every muscle with a Hill model.
+    pub muscles: Vec<String>,
+    /// Whether the torques depend on every crossed joint (true) or only on
+    /// the joint they act about.
+    pub length_dependent: bool,
+    /// Coordinates held while the single-joint curves are sampled
+    /// (others at their defaults), e.g. the wrist at 0 [rad or m].
+    pub reference: Vec<(String, Real)>,
+}
+
 /// What a mechanism does.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MechanismKind {
@@ -149,6 +194,10 @@ pub enum MechanismKind {
     CoordinateLimit(Vec<CoordinateLimit>),
     /// Nonlinear bushings between segment frames (passive joint torques).
     Bushing(Vec<Bushing>),
+    /// Double-exponential passive joint torques (Kamper et al. 2002 form).
+    JointExponential(Vec<JointExponential>),
+    /// Passive muscle forces through their moment arms (tenodesis).
+    MusclePassive(MusclePassive),
 }
 
 impl MechanismKind {
@@ -160,6 +209,8 @@ impl MechanismKind {
             MechanismKind::CoordinateCoupling(_) => "coordinate_coupling",
             MechanismKind::CoordinateLimit(_) => "coordinate_limit",
             MechanismKind::Bushing(_) => "bushing",
+            MechanismKind::JointExponential(_) => "joint_exponential",
+            MechanismKind::MusclePassive(_) => "muscle_passive",
         }
     }
 }

@@ -3,10 +3,10 @@
 use crate::error::{Location, ModelError};
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::muscle::{MuscleDef, MusclePath, ObstacleDef, compile_muscles};
-use crate::passive::PassiveForces;
+use crate::passive::{MusclePassiveForces, PassiveForces};
 use crate::scale::Subject;
 use digitus_body::Poses;
-use digitus_body::{BodyError, CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
+use digitus_body::{CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
 use digitus_math::{Real, Vec3};
 use digitus_path::{PathError, PathState, PointKind, tendon_point};
 
@@ -38,6 +38,7 @@ pub struct CompiledModel {
     /// Muscle paths, in the model's order.
     pub muscles: Vec<MusclePath>,
     passive: PassiveForces,
+    muscle_passive: Vec<MusclePassiveForces>,
 }
 
 /// Length and moment arms of one muscle at one posture.
@@ -117,7 +118,12 @@ impl Model {
                         passive.add_bushing(&skeleton, b).map_err(error)?;
                     }
                 }
-                MechanismKind::CoordinateCoupling(_) => {}
+                MechanismKind::JointExponential(list) => {
+                    for j in list {
+                        passive.add_exponential(&skeleton, j).map_err(error)?;
+                    }
+                }
+                MechanismKind::CoordinateCoupling(_) | MechanismKind::MusclePassive(_) => {}
             }
         }
         let muscles = compile_muscles(&skeleton, &self.obstacles, &self.muscles).map_err(|e| {
@@ -127,12 +133,23 @@ impl Model {
                 message: e.message,
             }
         })?;
-        Ok(CompiledModel {
+        let mut compiled = CompiledModel {
             skeleton,
             gravity,
             muscles,
             passive,
-        })
+            muscle_passive: Vec::new(),
+        };
+        // muscle passive forces need the compiled paths (and, for the
+        // single-joint replacement, their torques sampled over each joint)
+        for m in self.mechanisms.iter().filter(|m| m.enabled) {
+            if let MechanismKind::MusclePassive(mp) = &m.kind {
+                let c = MusclePassiveForces::compile(&compiled, mp)
+                    .map_err(|message| mechanism_error(&m.name, message))?;
+                compiled.muscle_passive.push(c);
+            }
+        }
+        Ok(compiled)
     }
 
     /// Names unique, parameters finite and physical, references resolvable
@@ -227,6 +244,57 @@ impl Model {
                         }
                     }
                 }
+                MechanismKind::JointExponential(list) => {
+                    for j in list {
+                        self.check_coordinate(&m.name, &j.coordinate)?;
+                        let finite = j.extension.iter().chain(&j.flexion).all(|v| v.is_finite());
+                        let valid = finite
+                            && j.damping.is_finite()
+                            && j.damping >= 0.0
+                            && j.extension[0] >= 0.0
+                            && j.flexion[0] >= 0.0;
+                        if !valid {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!(
+                                    "coordinate '{}': amplitudes and damping must be finite and >= 0, rates and onsets finite",
+                                    j.coordinate
+                                ),
+                            ));
+                        }
+                    }
+                }
+                MechanismKind::MusclePassive(mp) => {
+                    for name in &mp.muscles {
+                        let muscle = self.muscles.iter().find(|x| &x.name == name);
+                        match muscle {
+                            None => {
+                                let known: Vec<&str> =
+                                    self.muscles.iter().map(|x| x.name.as_str()).collect();
+                                return Err(mechanism_error(
+                                    &m.name,
+                                    format!("unknown muscle '{name}'{}", suggestion(name, &known)),
+                                ));
+                            }
+                            Some(x) if x.hill.is_none() => {
+                                return Err(mechanism_error(
+                                    &m.name,
+                                    format!("muscle '{name}' has no Hill model"),
+                                ));
+                            }
+                            Some(_) => {}
+                        }
+                    }
+                    for (c, v) in &mp.reference {
+                        self.check_coordinate(&m.name, c)?;
+                        if !v.is_finite() {
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!("reference value of '{c}' must be finite"),
+                            ));
+                        }
+                    }
+                }
                 MechanismKind::CoordinateCoupling(_) => {}
             }
         }
@@ -260,18 +328,25 @@ impl CompiledModel {
     /// [`Bushing`](crate::mechanism::Bushing)).
     ///
     /// [`CoordinateLimit`]: crate::mechanism::CoordinateLimit
-    pub fn passive_forces(&self, q: &[Real], qdot: &[Real]) -> Result<Vec<Real>, BodyError> {
+    pub fn passive_forces(&self, q: &[Real], qdot: &[Real]) -> Result<Vec<Real>, ModelError> {
         let sk = &self.skeleton;
-        sk.check_input("qdot", qdot)?;
-        let poses = sk.poses(q)?;
+        let skeleton_error = |e| ModelError::Skeleton {
+            location: Location::default(),
+            error: Box::new(e),
+        };
+        sk.check_input("qdot", qdot).map_err(skeleton_error)?;
+        let poses = sk.poses(q).map_err(skeleton_error)?;
         let mut tau = vec![0.0; sk.n_coordinates()];
         self.passive.add_to(sk, &poses, q, qdot, &mut tau);
+        for mp in &self.muscle_passive {
+            mp.add_to(self, &poses, &mut tau)?;
+        }
         Ok(tau)
     }
 
     /// True if the model has passive joint forces switched on.
     pub fn has_passive_forces(&self) -> bool {
-        !self.passive.is_empty()
+        !self.passive.is_empty() || !self.muscle_passive.is_empty()
     }
 
     /// Forward dynamics with gravity and passive joint forces plus the
@@ -281,13 +356,16 @@ impl CompiledModel {
         q: &[Real],
         qdot: &[Real],
         tau: &[Real],
-    ) -> Result<Vec<Real>, BodyError> {
+    ) -> Result<Vec<Real>, ModelError> {
         let passive = self.passive_forces(q, qdot)?;
         let total: Vec<Real> = tau.iter().zip(&passive).map(|(a, b)| a + b).collect();
-        Ok(self
-            .skeleton
-            .forward_dynamics(q, qdot, &total, &self.gravity)?
-            .qddot)
+        self.skeleton
+            .forward_dynamics(q, qdot, &total, &self.gravity)
+            .map(|f| f.qddot)
+            .map_err(|e| ModelError::Skeleton {
+                location: Location::default(),
+                error: Box::new(e),
+            })
     }
 
     /// Muscle index by name, with an error naming the closest match.

@@ -6,10 +6,15 @@
 //! with the damping fix of opensim-core PR #2514, `CoordinateLimitForce`),
 //! so that imported models keep their passive joint torques.
 
-use crate::mechanism::{Bushing, CoordinateLimit, JointSpringDamper};
+use crate::error::ModelError;
+use crate::mechanism::{
+    Bushing, CoordinateLimit, JointExponential, JointSpringDamper, MusclePassive,
+};
+use crate::model::CompiledModel;
 use digitus_body::{CoordinateIndex, Poses, SegmentIndex, Skeleton};
 use digitus_math::function::Function;
 use digitus_math::{Iso3, Mat3, Real, Vec3, xyz_angles};
+use digitus_muscle::HillMuscle;
 
 /// A linear spring-damper on one coordinate.
 #[derive(Clone, Debug)]
@@ -44,6 +49,7 @@ pub(crate) struct PassiveForces {
     pub(crate) springs: Vec<CompiledSpring>,
     pub(crate) limits: Vec<CompiledLimit>,
     pub(crate) bushings: Vec<CompiledBushing>,
+    pub(crate) exponentials: Vec<(CoordinateIndex, JointExponential)>,
 }
 
 fn coordinate(sk: &Skeleton, name: &str) -> Result<CoordinateIndex, String> {
@@ -90,8 +96,21 @@ impl PassiveForces {
         Ok(())
     }
 
+    pub(crate) fn add_exponential(
+        &mut self,
+        sk: &Skeleton,
+        j: &JointExponential,
+    ) -> Result<(), String> {
+        self.exponentials
+            .push((coordinate(sk, &j.coordinate)?, j.clone()));
+        Ok(())
+    }
+
     pub(crate) fn is_empty(&self) -> bool {
-        self.springs.is_empty() && self.limits.is_empty() && self.bushings.is_empty()
+        self.springs.is_empty()
+            && self.limits.is_empty()
+            && self.bushings.is_empty()
+            && self.exponentials.is_empty()
     }
 
     /// Add the generalised forces at (q, q̇) to `tau` [N·m or N]. `poses`
@@ -114,6 +133,10 @@ impl PassiveForces {
         }
         for b in &self.bushings {
             b.add_to(sk, poses, qdot, tau);
+        }
+        for (c, j) in &self.exponentials {
+            let c = c.index();
+            tau[c] += j.torque(q[c], qdot[c]);
         }
     }
 }
@@ -215,6 +238,135 @@ impl CompiledBushing {
         }
         for c in 0..n_q {
             tau[c] -= j_theta[c].dot(&m) + j_delta[c].dot(&f);
+        }
+    }
+}
+
+/// Passive muscle forces of a compiled model: each muscle's tendon force
+/// at zero activation (static equilibrium: the tendon is treated as in
+/// equilibrium with the fibre at every instant) through its moment arms,
+/// or the single-joint replacement curves.
+#[derive(Clone, Debug)]
+pub(crate) struct MusclePassiveForces {
+    units: Vec<(usize, HillMuscle)>,
+    /// Single-joint torque-angle curves replacing the length-dependent
+    /// forces: (coordinate, τ(q) [N·m]).
+    replacement: Option<Vec<(CoordinateIndex, Function)>>,
+}
+
+/// Samples per coordinate range for the single-joint replacement curves.
+const REPLACEMENT_SAMPLES: usize = 121;
+
+impl MusclePassiveForces {
+    pub(crate) fn compile(model: &CompiledModel, mp: &MusclePassive) -> Result<Self, String> {
+        let mut units = Vec::new();
+        for (i, m) in model.muscles.iter().enumerate() {
+            let chosen = if mp.muscles.is_empty() {
+                m.hill.is_some()
+            } else {
+                mp.muscles.contains(&m.name)
+            };
+            if !chosen {
+                continue;
+            }
+            let hill = m
+                .hill
+                .as_ref()
+                .ok_or_else(|| format!("muscle '{}' has no Hill model", m.name))?;
+            let unit = HillMuscle::new(hill).map_err(|e| format!("muscle '{}': {e}", m.name))?;
+            units.push((i, unit));
+        }
+        let mut out = Self {
+            units,
+            replacement: None,
+        };
+        if mp.length_dependent {
+            return Ok(out);
+        }
+        // the torque about each crossed coordinate, that coordinate swept
+        // over its range, the reference posture elsewhere
+        let sk = &model.skeleton;
+        let mut base = sk.default_q();
+        for (name, v) in &mp.reference {
+            let c = sk
+                .coordinate(name)
+                .ok_or_else(|| format!("unknown coordinate '{name}'"))?;
+            base[c.index()] = *v;
+        }
+        sk.apply_couplers(&mut base);
+        let mut crossed: Vec<CoordinateIndex> = Vec::new();
+        for (m, _) in &out.units {
+            for c in model.crossed_coordinates(*m) {
+                if !crossed.contains(&c)
+                    && !mp
+                        .reference
+                        .iter()
+                        .any(|(n, _)| sk.coordinates()[c.index()].name == *n)
+                {
+                    crossed.push(c);
+                }
+            }
+        }
+        crossed.sort_by_key(|c| c.index());
+        let mut curves = Vec::new();
+        for c in crossed {
+            let [lo, hi] = sk.coordinates()[c.index()].range;
+            let mut x = Vec::with_capacity(REPLACEMENT_SAMPLES);
+            let mut y = Vec::with_capacity(REPLACEMENT_SAMPLES);
+            for k in 0..REPLACEMENT_SAMPLES {
+                let v = lo + (hi - lo) * k as Real / (REPLACEMENT_SAMPLES - 1) as Real;
+                let mut q = base.clone();
+                q[c.index()] = v;
+                sk.apply_couplers(&mut q);
+                let poses = sk.poses(&q).map_err(|e| e.to_string())?;
+                let mut tau = vec![0.0; q.len()];
+                out.add_length_dependent(model, &poses, &mut tau)
+                    .map_err(|e| e.to_string())?;
+                x.push(v);
+                y.push(tau[c.index()]);
+            }
+            let spline = digitus_math::function::Spline::new(x, y)?;
+            curves.push((c, Function::Spline(Box::new(spline))));
+        }
+        out.replacement = Some(curves);
+        Ok(out)
+    }
+
+    fn add_length_dependent(
+        &self,
+        model: &CompiledModel,
+        poses: &Poses,
+        tau: &mut [Real],
+    ) -> Result<(), ModelError> {
+        for (m, unit) in &self.units {
+            let name = &model.muscles[*m].name;
+            let g = model
+                .muscle_geometry(poses, *m)
+                .map_err(|e| ModelError::Evaluation(format!("muscle '{name}': {e}")))?;
+            let s = unit
+                .equilibrium(g.length, 0.0)
+                .map_err(|e| ModelError::Evaluation(format!("muscle '{name}': {e}")))?;
+            for (t, r) in tau.iter_mut().zip(&g.moment_arms) {
+                *t += s.tendon_force * r;
+            }
+        }
+        Ok(())
+    }
+
+    pub(crate) fn add_to(
+        &self,
+        model: &CompiledModel,
+        poses: &Poses,
+        tau: &mut [Real],
+    ) -> Result<(), ModelError> {
+        match &self.replacement {
+            None => self.add_length_dependent(model, poses, tau),
+            Some(curves) => {
+                for (c, f) in curves {
+                    tau[c.index()] += f.value(poses.q()[c.index()]);
+                }
+                Ok(())
+            }
         }
     }
 }

@@ -926,6 +926,31 @@ impl<'a> Exporter<'a> {
                         members.push(n);
                     }
                 }
+                MechanismKind::JointExponential(_) => {
+                    // OpenSim's ExpressionBasedCoordinateForce could hold
+                    // it, but the importer does not read expressions
+                    self.note(
+                        "mechanism",
+                        &mech.name,
+                        "double-exponential joint torques are not written (no OpenSim element digitus reads back)",
+                        mech.enabled,
+                    );
+                    continue;
+                }
+                MechanismKind::MusclePassive(mp) => {
+                    let note = if mp.length_dependent {
+                        "OpenSim muscles always carry their passive forces: nothing to write"
+                    } else {
+                        "the single-joint replacement of muscle passive forces has no OpenSim element"
+                    };
+                    self.note(
+                        "mechanism",
+                        &mech.name,
+                        note,
+                        mech.enabled && !mp.length_dependent,
+                    );
+                    continue;
+                }
                 MechanismKind::Gravity(_) | MechanismKind::CoordinateCoupling(_) => continue,
             }
             groups.push((mech.name.clone(), members));
