@@ -467,7 +467,11 @@ impl Path {
                 change = change.max(moved);
                 wraps[n] = w;
             }
-            if change <= 1e-13 * size {
+            // 1e-12 of the smallest obstacle (5e-15 m for a 5 mm one):
+            // far below any physical effect, above the round-off of
+            // contact points about 0.3 m from the origin (MoBL-ARMS 4.1's
+            // FCU oscillated at 8.7e-16 m under a 1e-13 bound)
+            if change <= 1e-12 * size {
                 return Ok((wraps.into_iter().zip(frames).collect(), sweep));
             }
             if sweep == MAX_SWEEPS {
