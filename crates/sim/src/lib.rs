@@ -1,0 +1,15 @@
+//! Simulation over time for digitus.
+//!
+//! * [`ode`] integrates a stiff system `dy/dt = f(t, y)` with error control:
+//!   an L-stable, stiffly accurate ESDIRK of order 3 with an embedded order-2
+//!   error estimate (Kennedy & Carpenter 2003), Newton on the stages with a
+//!   finite-difference Jacobian that is reused across steps, and dense output
+//!   at requested times.
+//!
+//! The musculoskeletal system (free coordinates, speeds, fibre lengths) is
+//! built on this integrator; this crate's solver itself knows nothing of hands.
+#![warn(missing_docs)]
+
+pub mod ode;
+
+pub use ode::{AbsoluteTolerance, OdeError, OdeOptions, OdeSystem, Solution, Stats, integrate};
