@@ -51,21 +51,32 @@
 //!
 //! Stage i solves `Yᵢ = ψᵢ + hγ f(tₙ + cᵢh, Yᵢ)`, `ψᵢ = yₙ + h Σ_{j<i} aᵢⱼ Fⱼ`,
 //! by simplified Newton: `(I − hγJ) ΔY = ψᵢ + hγ f(Yᵢ) − Yᵢ`, one derivative
-//! evaluation and one LU back-substitution an iteration, started from
-//! `ψᵢ + hγ Fᵢ₋₁`. After convergence the stage derivative is taken from the
-//! stage equation, `Fᵢ = (Yᵢ − ψᵢ)/(hγ)`, not evaluated again (Hairer & Wanner,
-//! Solving ODE II, §IV.8: this saves an evaluation and does not amplify the
-//! Newton error by the stiff Lipschitz constant). Convergence test of Hairer &
-//! Wanner §IV.8: with the rate `θ = ‖Δₖ‖/‖Δₖ₋₁‖` and `η = θ/(1 − θ)` (the
-//! previous stage's η^0.8 for the first iteration), stop when
-//! `η ‖Δₖ‖ ≤ κ = 0.05` in the weighted norm below (a twentieth of the
-//! tolerance); give up when θ ≥ 1, when `θ^(kmax−k)/(1 − θ) ‖Δₖ‖ > κ`
-//! predicts failure within kmax = 7 iterations, or on a non-finite value.
+//! evaluation and one LU back-substitution an iteration. The iteration
+//! starts from `yₙ + h ∫₀^{cᵢ} p`, p the polynomial through the stage
+//! derivatives known so far (one of the stage-value predictors reviewed by
+//! Kennedy & Carpenter 2016, NASA/TM-2016-219173; exact when f is a
+//! polynomial in t of degree i − 1). After convergence the stage derivative
+//! is taken from the stage equation, `Fᵢ = (Yᵢ − ψᵢ)/(hγ)`, not evaluated
+//! again (Hairer & Wanner, Solving ODE II, §IV.8: this saves an evaluation
+//! and does not amplify the Newton error by the stiff Lipschitz constant).
+//! Convergence test of Hairer & Wanner §IV.8: with the rate
+//! `θ = ‖Δₖ‖/‖Δₖ₋₁‖` and `η = θ/(1 − θ)`, stop when `η ‖Δₖ‖ ≤ κ = 0.05` in the
+//! weighted norm below (a twentieth of the tolerance), or when a correction
+//! is below 1e-3 κ (rounding level); give up when θ ≥ 1, when
+//! `θ^(kmax−k)/(1 − θ) ‖Δₖ‖ > κ` predicts failure within kmax = 7
+//! iterations, or on a non-finite value. η is known only once this step has
+//! measured a rate: the first implicit stage of each step iterates at least
+//! twice, the later ones may stop after one iteration with the η of the
+//! earlier stages. (Carrying η from step to step, as RADAU5 does with
+//! `η^0.8`, accepted unconverged stages with a stale Jacobian on Robertson's
+//! problem and drove the solution to negative concentrations; a step of the
+//! finger pendulum costs 4.5 evaluations, against 3.9 with it.)
 //!
 //! * **Jacobian**: forward differences column by column with CVODE's
 //!   increment `δⱼ = max(√ε |yⱼ|, r₀ (atolⱼ + rtol |yⱼ|))`,
 //!   `r₀ = 1000 |h| ε n ‖f‖` (Hindmarsh et al., SUNDIALS), rounded so that
-//!   `yⱼ + δⱼ` is exact: n evaluations. It is kept across steps and recomputed only
+//!   `yⱼ + δⱼ` is exact, differenced against a fresh `f(tₙ, yₙ)`: n + 1
+//!   evaluations. It is kept across steps and recomputed only
 //!   when Newton converged slowly in the last step (θ > 0.2), or failed with
 //!   a Jacobian from an earlier point.
 //! * **LU** of `I − hγJ` (nalgebra, partial pivoting): kept while h is
@@ -92,7 +103,18 @@
 //! With error-per-step control and a local error estimate of order 3 for a
 //! third-order method, the global error is roughly proportional to the
 //! tolerance (tolerance proportionality): halving the tolerances halves
-//! the error. The tests measure it (`tests/ode.rs`, the convergence study).
+//! the error. The evidence (`tests/ode.rs`), for the finger of the issue
+//! (I = 5e-6 kg m², K = 0.05 N m/rad, B = 1e-3 N m s/rad, θ₀ = 0.5 rad,
+//! critically damped) and a lightly damped variant (B = 1e-4, ζ = 0.1),
+//! over 2 s against the closed form:
+//!
+//! | case | tolerances | largest θ error | change on halving both tolerances | steps | evaluations |
+//! |---|---|---|---|---|---|
+//! | critically damped | defaults (1e-6, 1e-8) | 7.4e-6° | 3.8e-6° | 445 | 1994 |
+//! | ζ = 0.1 | defaults | 3.3e-5° | 1.8e-5° | 3568 | 14574 |
+//! | critically damped | 1e-8, 1e-10 | 1.6e-9 rad | | 1995 | 8032 |
+//!
+//! Over rtol 1e-4 … 5e-8 (atol = rtol/100) the error goes as tol^0.91.
 //!
 //! # Output
 //!
