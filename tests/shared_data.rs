@@ -356,14 +356,20 @@ fn shared_models_round_trip_through_osim_export() {
                     .max((xa.translation.vector - xb.translation.vector).norm())
                     .max(xa.rotation.angle_to(&xb.rotation));
             }
-            let (fa, fb) = (
-                ca.passive_forces(&qa, &qdot)
-                    .unwrap_or_else(|e| panic!("{e}")),
-                cb.passive_forces(&qb, &map(&qdot))
-                    .unwrap_or_else(|e| panic!("{e}")),
-            );
-            for (i, f) in fa.iter().enumerate() {
-                worst_passive = worst_passive.max((f - fb[to_b[i]]).abs() / f.abs().max(1.0));
+            // passive forces include the muscles' (osim_muscle_passive):
+            // where a path fails in the original it must fail in the copy
+            match (
+                ca.passive_forces(&qa, &qdot),
+                cb.passive_forces(&qb, &map(&qdot)),
+            ) {
+                (Ok(fa), Ok(fb)) => {
+                    for (i, f) in fa.iter().enumerate() {
+                        worst_passive =
+                            worst_passive.max((f - fb[to_b[i]]).abs() / f.abs().max(1.0));
+                    }
+                }
+                (Err(_), Err(_)) => {}
+                (a, b) => panic!("{file}: passive forces {:?} vs {:?}", a.err(), b.err()),
             }
             for i in 0..ca.muscles.len() {
                 let Ok(ga) = ca.muscle_geometry(&pa, i) else {

@@ -175,6 +175,26 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Forward-dynamic simulation of a protocol (docs/protocol.md): free,
+    /// prescribed and locked coordinates, gravity, mechanism switches.
+    ///
+    /// Writes the coordinates over time (degrees; OpenSim Storage with
+    /// inDegrees=yes) with --out; --json prints {"time_s": [...],
+    /// "coordinates": {name: [deg...]}}.
+    Simulate {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The protocol file (TOML).
+        #[arg(long, value_name = "FILE")]
+        protocol: PathBuf,
+        /// Write the trajectories here (.sto or .mot).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Muscle-path tools.
     Path {
         /// The path tool.

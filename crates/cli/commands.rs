@@ -109,6 +109,15 @@ pub fn run(command: &Command) -> Result<Report> {
             let c = load::model(model.model.as_deref())?.compile()?;
             crate::muscle::state(&c, name, set, *activation)
         }
+        Command::Simulate {
+            model,
+            protocol,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::simulate::run(&m, protocol, out.as_deref())
+        }
         Command::FitSlack {
             model,
             data,
@@ -350,6 +359,7 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::ImportOsim { json, .. }
         | Command::MomentArms { json, .. }
         | Command::FitSlack { json, .. }
+        | Command::Simulate { json, .. }
         | Command::Muscle {
             command: None,
             json,

@@ -10,6 +10,7 @@ pub mod load;
 pub mod muscle;
 pub mod plot;
 pub mod probe;
+pub mod simulate;
 
 /// The result of a command.
 #[derive(Debug)]

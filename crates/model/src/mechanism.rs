@@ -171,7 +171,8 @@ impl JointExponential {
 /// the muscles' torque about it with the `reference` posture elsewhere.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MusclePassive {
-    /// The muscles; empty: every muscle with a Hill model.
+    /// The muscles; empty: every muscle with a Hill model digitus
+    /// computes (Millard 2012, De Groote 2016).
     pub muscles: Vec<String>,
     /// Whether the torques depend on every crossed joint (true) or only on
     /// the joint they act about.

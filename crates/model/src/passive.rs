@@ -261,8 +261,16 @@ impl MusclePassiveForces {
     pub(crate) fn compile(model: &CompiledModel, mp: &MusclePassive) -> Result<Self, String> {
         let mut units = Vec::new();
         for (i, m) in model.muscles.iter().enumerate() {
+            // all muscles: those with a force model digitus computes
+            // (Thelen and Schutte parameters are kept but not computed)
             let chosen = if mp.muscles.is_empty() {
-                m.hill.is_some()
+                m.hill.as_ref().is_some_and(|h| {
+                    matches!(
+                        h.model,
+                        digitus_muscle::HillModel::Millard2012(_)
+                            | digitus_muscle::HillModel::DeGrooteFregly2016(_)
+                    )
+                })
             } else {
                 mp.muscles.contains(&m.name)
             };

@@ -531,7 +531,22 @@ impl Millard2012 {
                 p.strain_at_one_norm_force, p.strain_at_zero_force
             ));
         }
+        let all_or_none = |a: bool, b: bool, c: bool| (a == b) && (b == c);
+        if !all_or_none(
+            p.stiffness_at_low_force.is_some(),
+            p.stiffness_at_one_norm_force.is_some(),
+            p.curviness.is_some(),
+        ) {
+            return Err("millard2012.fiber_force_length: stiffness_at_low_force, stiffness_at_one_norm_force and curviness must all be set or all be left out (OpenSim's rule)".into());
+        }
         let t = &self.tendon_force_length;
+        if !all_or_none(
+            t.stiffness_at_one_norm_force.is_some(),
+            t.norm_force_at_toe_end.is_some(),
+            t.curviness.is_some(),
+        ) {
+            return Err("millard2012.tendon_force_length: stiffness_at_one_norm_force, norm_force_at_toe_end and curviness must all be set or all be left out (OpenSim's rule)".into());
+        }
         if !(t.strain_at_one_norm_force.is_finite() && t.strain_at_one_norm_force > 0.0) {
             return Err(format!(
                 "millard2012.tendon_force_length.strain_at_one_norm_force must be positive, got {}",

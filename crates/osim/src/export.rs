@@ -938,17 +938,18 @@ impl<'a> Exporter<'a> {
                     continue;
                 }
                 MechanismKind::MusclePassive(mp) => {
-                    let note = if mp.length_dependent {
-                        "OpenSim muscles always carry their passive forces: nothing to write"
-                    } else {
-                        "the single-joint replacement of muscle passive forces has no OpenSim element"
-                    };
-                    self.note(
-                        "mechanism",
-                        &mech.name,
-                        note,
-                        mech.enabled && !mp.length_dependent,
-                    );
+                    // OpenSim muscles always carry their passive forces:
+                    // all muscles, length dependent and on is what an
+                    // OpenSim model is, so nothing needs writing
+                    let exact = mech.enabled && mp.length_dependent && mp.muscles.is_empty();
+                    if !exact {
+                        self.note(
+                            "mechanism",
+                            &mech.name,
+                            "OpenSim muscles always pull passively, all of them and length-dependently: a switched-off, partial or single-joint muscle_passive mechanism cannot be written",
+                            true,
+                        );
+                    }
                     continue;
                 }
                 MechanismKind::Gravity(_) | MechanismKind::CoordinateCoupling(_) => continue,

@@ -81,10 +81,12 @@ fn millard(ctx: &Ctx, m: Node) -> Result<Millard2012, OsimError> {
         Some(n) => number(ctx, n, tag, default),
         None => Ok(default),
     };
+    // OpenSim's optional properties: absent or empty (`<curviness></curviness>`,
+    // as ARMS 4.3 writes them) means unset
     let opt_in = |n: Option<Node>, tag: &str| -> Result<Option<f64>, OsimError> {
-        match n.and_then(|n| child(n, tag)) {
-            Some(_) => Ok(Some(number(ctx, n.unwrap_or(m), tag, 0.0)?)),
-            None => Ok(None),
+        match n.and_then(|n| crate::text(n, tag)) {
+            Some(t) if !t.is_empty() => Ok(Some(number(ctx, n.unwrap_or(m), tag, 0.0)?)),
+            _ => Ok(None),
         }
     };
     let a = block("ActiveForceLengthCurve");

@@ -580,6 +580,20 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         "osim_bushings",
         MechanismKind::Bushing,
     ));
+    // OpenSim muscles always pull passively: one mechanism for all
+    // muscles with a Hill model (switch it off, or name fewer muscles, to
+    // simulate without them)
+    if muscles.iter().any(|m| m.0.hill.is_some()) {
+        mechanisms.push(Mechanism {
+            name: "osim_muscle_passive".into(),
+            enabled: true,
+            kind: MechanismKind::MusclePassive(digitus_model::MusclePassive {
+                muscles: Vec::new(),
+                length_dependent: true,
+                reference: Vec::new(),
+            }),
+        });
+    }
     let mut model = Model {
         name,
         subject: None,

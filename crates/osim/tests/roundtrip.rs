@@ -378,8 +378,13 @@ fn hand_with_muscles() -> Model {
         fiber_damping: 0.07,
         ..Default::default()
     };
+    // OpenSim's optional curve properties are all set or all left out
+    millard.fiber_force_length.stiffness_at_low_force = Some(0.2);
+    millard.fiber_force_length.stiffness_at_one_norm_force = Some(3.1);
     millard.fiber_force_length.curviness = Some(0.6);
     millard.tendon_force_length.stiffness_at_one_norm_force = Some(37.4);
+    millard.tendon_force_length.norm_force_at_toe_end = Some(0.6);
+    millard.tendon_force_length.curviness = Some(0.45);
     let hill = |model| MuscleTendon {
         max_isometric_force: 201.3,
         optimal_fiber_length: 0.0749,

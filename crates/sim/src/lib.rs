@@ -11,5 +11,9 @@
 #![warn(missing_docs)]
 
 pub mod ode;
+pub mod protocol;
+pub mod run;
+pub mod system;
+pub mod trajectory;
 
 pub use ode::{AbsoluteTolerance, OdeError, OdeOptions, OdeSystem, Solution, Stats, integrate};
