@@ -435,6 +435,45 @@ impl<C: MuscleCurves> HillMuscle<C> {
             }
             return Ok(s);
         }
+        // a warm start (a nearby solution) usually converges in a couple of
+        // Newton steps: try them before classifying the bracket's ends
+        if let Some(lm) = fiber_length_guess.filter(|l| l.is_finite() && *l > self.min_fiber_length)
+        {
+            let mut x = self.along(lm);
+            for it in 1..=4 {
+                if !(x > x_min && x < x_max) {
+                    break;
+                }
+                let (r, dr) = g(x);
+                if dr.is_nan() || dr <= 0.0 {
+                    // flat: a slack unit, which the bracket classifies
+                    break;
+                }
+                if r.abs() < EQUILIBRIUM_TOLERANCE {
+                    let mut s = self.state(
+                        Status::Converged,
+                        mt_length,
+                        self.fiber_from_along(x),
+                        0.0,
+                        activation,
+                        it,
+                    );
+                    s.residual = r;
+                    return Ok(s);
+                }
+                x -= r / dr;
+            }
+        }
+        let (g_max, _) = g(x_max);
+        if g_max <= EQUILIBRIUM_TOLERANCE {
+            // the fibre carries no force where the tendon becomes taut:
+            // the whole unit is slack (checked first: the common case of
+            // a passive muscle, one curve evaluation)
+            let lm = self.fiber_from_along(x_max);
+            let mut s = self.state(Status::Slack, mt_length, lm, 0.0, activation, 0);
+            s.residual = g_max;
+            return Ok(s);
+        }
         let (g_min, _) = g(x_min);
         if g_min >= 0.0 {
             // the fibre pulls at least as hard as the tendon even at its
@@ -447,15 +486,6 @@ impl<C: MuscleCurves> HillMuscle<C> {
                 activation,
                 0,
             ));
-        }
-        let (g_max, _) = g(x_max);
-        if g_max <= EQUILIBRIUM_TOLERANCE {
-            // the fibre carries no force where the tendon becomes taut:
-            // the whole unit is slack
-            let lm = self.fiber_from_along(x_max);
-            let mut s = self.state(Status::Slack, mt_length, lm, 0.0, activation, 0);
-            s.residual = g_max;
-            return Ok(s);
         }
         // bracket [a, b] with g(a) < 0 < g(b); Newton from a tendon at 1 %
         // strain (near the rigid-tendon solution), bisection when a step

@@ -1,0 +1,230 @@
+//! Forward simulation of models against closed forms: a one-joint pendulum
+//! with a linear spring-damper (no gravity) is a damped oscillator; with
+//! damping off a finger swinging under gravity keeps its energy; a
+//! prescribed coordinate follows its trajectory exactly.
+
+use digitus_body::{
+    AxisMotion, AxisSpec, CoordinateSpec, JointSpec, MassProperties, MassSpec, SegmentSpec,
+    SkeletonSpec,
+};
+use digitus_math::function::Function;
+use digitus_math::{Iso3, Mat3, Real, Vec3};
+use digitus_model::{Gravity, JointSpringDamper, Mechanism, MechanismKind, Model, hand};
+use digitus_sim::ode::{AbsoluteTolerance, OdeOptions, integrate};
+use digitus_sim::system::{Motion, MotionSystem};
+use digitus_sim::trajectory::{Piece, Trajectory};
+
+/// A phalanx-sized body (5 g, mass centre 2 cm from the axis) on a hinge
+/// about Z with a torsional spring-damper.
+fn pendulum(k: Real, c: Real) -> (Model, Real) {
+    let (m, d, icom) = (0.005, 0.02, 2e-7);
+    let spec = SkeletonSpec {
+        segments: vec![
+            SegmentSpec {
+                name: "base".into(),
+                mass: MassSpec::None,
+            },
+            SegmentSpec {
+                name: "link".into(),
+                mass: MassSpec::Explicit(MassProperties {
+                    mass: m,
+                    com: Vec3::new(0.0, -d, 0.0),
+                    inertia: Mat3::from_diagonal(&Vec3::new(icom, icom, icom)),
+                }),
+            },
+        ],
+        joints: vec![JointSpec {
+            name: "hinge".into(),
+            parent: "base".into(),
+            child: "link".into(),
+            frame_in_parent: Iso3::identity(),
+            frame_in_child: Iso3::identity(),
+            axes: vec![AxisSpec {
+                motion: AxisMotion::Rotation,
+                direction: Vec3::z(),
+                coordinate: "theta".into(),
+                function: Function::Linear {
+                    slope: 1.0,
+                    intercept: 0.0,
+                },
+            }],
+        }],
+        coordinates: vec![CoordinateSpec {
+            name: "theta".into(),
+            motion: AxisMotion::Rotation,
+            range: [-3.0, 3.0],
+            default: 0.0,
+            clamped: false,
+            locked: false,
+        }],
+        ..SkeletonSpec::default()
+    };
+    let model = Model {
+        name: "pendulum".into(),
+        subject: None,
+        skeleton: spec,
+        mechanisms: vec![
+            Mechanism {
+                name: "gravity".into(),
+                enabled: false,
+                kind: MechanismKind::Gravity(Gravity::Vector(Vec3::new(0.0, -9.81, 0.0))),
+            },
+            Mechanism {
+                name: "spring".into(),
+                enabled: true,
+                kind: MechanismKind::JointViscoelastic(vec![JointSpringDamper {
+                    coordinate: "theta".into(),
+                    stiffness: k,
+                    damping: c,
+                    rest: 0.0,
+                }]),
+            },
+        ],
+        obstacles: vec![],
+        muscles: vec![],
+    };
+    (model, icom + m * d * d)
+}
+
+#[test]
+fn spring_damper_pendulum_matches_the_damped_oscillator() {
+    let (k, c) = (0.05, 2e-4);
+    let (model, inertia) = pendulum(k, c);
+    let compiled = model.compile().unwrap_or_else(|e| panic!("{e}"));
+    let theta = compiled
+        .coordinate("theta")
+        .unwrap_or_else(|e| panic!("{e}"));
+    let system =
+        MotionSystem::new(&compiled, vec![(theta, Motion::Free)]).unwrap_or_else(|e| panic!("{e}"));
+    let times: Vec<Real> = (0..=200).map(|i| i as Real * 0.005).collect();
+    let options = OdeOptions {
+        relative_tolerance: 1e-9,
+        absolute_tolerance: AbsoluteTolerance::Uniform(1e-11),
+        ..OdeOptions::default()
+    };
+    let sol =
+        integrate(&system, &[0.5, 0.0], &times, &options, None).unwrap_or_else(|e| panic!("{e}"));
+    // I θ̈ + c θ̇ + k θ = 0, θ(0) = 0.5, θ̇(0) = 0 (underdamped)
+    let (w0, zeta) = ((k / inertia).sqrt(), c / (2.0 * (k * inertia).sqrt()));
+    assert!(zeta < 1.0, "{zeta}");
+    let wd = w0 * (1.0 - zeta * zeta).sqrt();
+    let mut worst: Real = 0.0;
+    for (t, y) in sol.times.iter().zip(&sol.states) {
+        let exact =
+            0.5 * (-zeta * w0 * t).exp() * ((wd * t).cos() + zeta * w0 / wd * (wd * t).sin());
+        worst = worst.max((y[0] - exact).abs());
+    }
+    assert!(worst < 1e-6, "largest error {worst:e} rad");
+}
+
+/// The default hand's index finger swinging about its MCP under gravity
+/// (PIP, DIP, wrist and the rest locked), no damping and no muscles:
+/// kinetic plus potential energy stays within 1e-6 of the energy exchanged
+/// over 10 s (about 25 swings).
+#[test]
+fn undamped_finger_keeps_its_energy() {
+    let mut m = hand::default_hand();
+    for mech in &mut m.mechanisms {
+        mech.enabled = matches!(mech.kind, MechanismKind::Gravity(_));
+    }
+    let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
+    let sk = &c.skeleton;
+    let free = ["mcp2_flex"];
+    let motions = (0..sk.n_coordinates())
+        .map(|k| {
+            let ck = digitus_body::CoordinateIndex(k);
+            let name = sk.coordinates()[k].name.as_str();
+            (
+                ck,
+                if free.contains(&name) {
+                    Motion::Free
+                } else {
+                    Motion::Locked(sk.default_q()[k])
+                },
+            )
+        })
+        .collect();
+    let system = MotionSystem::new(&c, motions).unwrap_or_else(|e| panic!("{e}"));
+    let times: Vec<Real> = (0..=500).map(|i| i as Real * 0.02).collect();
+    let options = OdeOptions {
+        relative_tolerance: 1e-9,
+        absolute_tolerance: AbsoluteTolerance::Uniform(1e-11),
+        max_steps: 400_000,
+        ..OdeOptions::default()
+    };
+    let y0 = [0.8, 0.0];
+    let sol = integrate(&system, &y0, &times, &options, None).unwrap_or_else(|e| panic!("{e}"));
+    let energy = |y: &[Real]| {
+        let (q, u, _) = system.full_state(0.0, &y[..1], &y[1..]);
+        let poses = sk.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+        let t = sk
+            .kinetic_energy(&poses, &u)
+            .unwrap_or_else(|e| panic!("{e}"));
+        (t, sk.potential_energy(&poses, &c.gravity))
+    };
+    let e0 = energy(&sol.states[0]);
+    let (mut drift, mut range): (Real, Real) = (0.0, 0.0);
+    for y in &sol.states {
+        let (t, u) = energy(y);
+        drift = drift.max((t + u - e0.0 - e0.1).abs());
+        range = range.max(t);
+    }
+    assert!(range > 1e-5, "the finger must swing: {range} J");
+    assert!(
+        drift < 1e-6 * range,
+        "energy drift {drift:e} J of {range:e} J exchanged"
+    );
+}
+
+/// A prescribed coordinate follows its trajectory exactly, and its motion
+/// drives the free ones (the inertial coupling M_fp q̈_p).
+#[test]
+fn prescribed_coordinate_follows_its_trajectory() {
+    let mut m = hand::default_hand();
+    for mech in &mut m.mechanisms {
+        mech.enabled = !matches!(mech.kind, MechanismKind::CoordinateCoupling(_));
+    }
+    let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
+    let sk = &c.skeleton;
+    let tr = Trajectory::new(
+        -0.5,
+        &[
+            Piece::Hold { duration: 0.2 },
+            Piece::Ramp { rate: 1.0, to: 0.5 },
+        ],
+        0.05,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let motions = (0..sk.n_coordinates())
+        .map(|k| {
+            let ck = digitus_body::CoordinateIndex(k);
+            let motion = match sk.coordinates()[k].name.as_str() {
+                "wrist_flex" => Motion::Prescribed(tr.clone()),
+                "mcp2_flex" | "pip2_flex" => Motion::Free,
+                _ => Motion::Locked(sk.default_q()[k]),
+            };
+            (ck, motion)
+        })
+        .collect();
+    let system = MotionSystem::new(&c, motions).unwrap_or_else(|e| panic!("{e}"));
+    let times: Vec<Real> = (0..=60).map(|i| i as Real * 0.02).collect();
+    let sol = integrate(
+        &system,
+        &[0.2, 0.3, 0.0, 0.0],
+        &times,
+        &OdeOptions::default(),
+        None,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let w = sk
+        .coordinate("wrist_flex")
+        .unwrap_or_else(|| panic!())
+        .index();
+    for (t, y) in sol.times.iter().zip(&sol.states) {
+        let (q, u, _) = system.full_state(*t, &y[..2], &y[2..]);
+        let [x, v, _] = tr.at(*t);
+        assert_eq!((q[w], u[w]), (x, v));
+    }
+    let last = &sol.states[sol.states.len() - 1];
+    assert!(last.iter().all(|v| v.is_finite()));
+}

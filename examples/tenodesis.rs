@@ -1,0 +1,87 @@
+//! Seed 002 (Binder-Markey & Murray 2017) Figure 3 with the ARMS hand-wrist
+//! model 4.3: the four protocols of validation/tenodesis/ (forearm pronated
+//! or supinated × extrinsic passive forces length-dependent or replaced by
+//! single-joint curves), run with digitus-sim. Prints the Markdown table of
+//! validation/tenodesis/README.md and writes one SVG plot per case there.
+//!
+//! `cargo run --release --example tenodesis` (reads `../shared`, or
+//! `$DIGITUS_SHARED`).
+
+use digitus_cli::plot::{Series, line_plot};
+use std::path::PathBuf;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let root = std::env::var_os("DIGITUS_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+    let file = root.join("models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim");
+    let model = digitus_osim::import_file(&file)?.model;
+    let c = model.compile()?;
+    let wrist = c.coordinate("flexion")?;
+    // the single-joint curves are sampled at the default posture: the
+    // wrist's default must be seed 002's 0 deg
+    assert_eq!(c.skeleton.coordinates()[wrist.index()].default, 0.0);
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/tenodesis");
+    println!(
+        "| case | MCP after the 1 s hold [deg] | MCP at 60° wrist flexion | PIP after the hold | PIP at the end | DIP after the hold | DIP at the end | wall time [s] | real-time factor |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for case in [
+        "pronated",
+        "supinated",
+        "pronated_single_joint",
+        "supinated_single_joint",
+    ] {
+        let protocol = digitus_sim::protocol::read(&dir.join(format!("{case}.toml")))?;
+        let t = std::time::Instant::now();
+        let sim = digitus_sim::run::simulate(&model, &protocol, None)?;
+        let wall = t.elapsed().as_secs_f64();
+        let k = |n: &str| sim.names.iter().position(|x| x == n).ok_or("coordinate");
+        let (w, mcp, pip, dip) = (
+            k("flexion")?,
+            k("2mcp_flexion")?,
+            k("2pm_flexion")?,
+            k("2md_flexion")?,
+        );
+        let at = |time: f64, c: usize| -> f64 {
+            let i = sim
+                .times
+                .iter()
+                .position(|t| *t >= time - 1e-9)
+                .unwrap_or(sim.times.len() - 1);
+            sim.coordinates[i][c].to_degrees()
+        };
+        println!(
+            "| {case} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {wall:.2} | {:.1} |",
+            at(1.0, mcp),
+            at(7.0, mcp),
+            at(1.0, pip),
+            at(7.0, pip),
+            at(1.0, dip),
+            at(7.0, dip),
+            protocol.duration / wall
+        );
+        let series = |label: &'static str, c: usize| Series {
+            label,
+            points: sim
+                .times
+                .iter()
+                .zip(&sim.coordinates)
+                .map(|(t, q)| (*t, q[c].to_degrees()))
+                .collect(),
+        };
+        let svg = line_plot(
+            &protocol.name,
+            "time [s]",
+            "angle [deg] (flexion positive)",
+            &[
+                series("wrist", w),
+                series("MCP", mcp),
+                series("PIP", pip),
+                series("DIP", dip),
+            ],
+        )?;
+        digitus_model::file::write_atomic(&dir.join(format!("{case}.svg")), svg.as_bytes())?;
+    }
+    Ok(())
+}
