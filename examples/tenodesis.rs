@@ -20,7 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let wrist = c.coordinate("flexion")?;
     // the single-joint curves are sampled at the default posture: the
     // wrist's default must be seed 002's 0 deg
-    assert_eq!(c.skeleton.coordinates()[wrist.index()].default, 0.0);
+    assert!(c.skeleton.coordinates()[wrist.index()].default.abs() < 1e-6);
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/tenodesis");
     println!(
         "| case | MCP after the 1 s hold [deg] | MCP at 60° wrist flexion | PIP after the hold | PIP at the end | DIP after the hold | DIP at the end | wall time [s] | real-time factor |"

@@ -188,6 +188,13 @@ pub struct OdeOptions {
     pub max_step: Real,
     /// Largest number of step attempts, accepted and rejected. Default 100 000.
     pub max_steps: usize,
+    /// Smallest finite-difference increment of the Jacobian, relative to
+    /// each component's tolerance scale atolⱼ + rtol·|yⱼ| (default 0). A
+    /// right-hand side computed by inner iterative solvers (wrapping
+    /// geodesics, muscle equilibria) carries noise at their tolerance, which
+    /// a √ε increment would magnify into the Jacobian; a floor of a few
+    /// tolerance units keeps the differences above it.
+    pub min_jacobian_increment: Real,
 }
 
 impl Default for OdeOptions {
@@ -198,6 +205,7 @@ impl Default for OdeOptions {
             initial_step: None,
             max_step: Real::INFINITY,
             max_steps: DEFAULT_MAX_STEPS,
+            min_jacobian_increment: 0.0,
         }
     }
 }
@@ -385,6 +393,7 @@ pub fn integrate(
         rtol: options.relative_tolerance,
         atol,
         stats: Stats::default(),
+        min_increment: options.min_jacobian_increment,
         jacobian: DMatrix::zeros(n, n),
         lu: None,
     };
@@ -492,6 +501,7 @@ struct Solver<'a> {
     rtol: Real,
     atol: Vec<Real>,
     stats: Stats,
+    min_increment: Real,
     jacobian: DMatrix<Real>,
     /// LU of I − hγJ and the h it was made for.
     lu: Option<(LU<Real, Dyn, Dyn>, Real)>,
@@ -714,7 +724,9 @@ impl Solver<'_> {
         let r0 = if r0 > 0.0 && r0.is_finite() { r0 } else { 1.0 };
         let mut yp = y.clone();
         for j in 0..self.n {
-            let delta = (Real::EPSILON.sqrt() * y[j].abs()).max(r0 * scale[j]);
+            let delta = (Real::EPSILON.sqrt() * y[j].abs())
+                .max(r0 * scale[j])
+                .max(self.min_increment * scale[j]);
             yp[j] = y[j] + delta;
             let delta = yp[j] - y[j];
             let fp = self.eval(t, &yp)?;

@@ -157,6 +157,9 @@ pub fn simulate(
         relative_tolerance: protocol.tolerance,
         absolute_tolerance: AbsoluteTolerance::Uniform(protocol.tolerance * 1e-2),
         max_step: protocol.output_step.max(1e-3) * 10.0,
+        // the passive forces come from inner solvers (wraps, muscle
+        // equilibria): difference the Jacobian above their noise
+        min_jacobian_increment: 10.0,
         ..OdeOptions::default()
     };
     let sol = integrate(&system, &y0, &times, &options, progress).map_err(|e| e.to_string())?;
