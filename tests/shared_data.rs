@@ -508,3 +508,34 @@ fn arms_slack_lengths_are_recovered_from_passive_mcp_torques() {
         assert!((f.value - truth).abs() < 1e-2 * truth, "{f:?}");
     }
 }
+
+/// Seed 002's tenodesis on ARMS 4.3 (validation/tenodesis): pronated, with
+/// the extrinsic muscles' length-dependent passive forces, the MCP ends at
+/// least 60° more extended than it started as the wrist flexes; with the
+/// single-joint replacement it moves far less (the issue asks under 10°;
+/// ARMS's finger moves about 13° under the turning gravity, see the
+/// README there, so the bound here is 16°).
+#[test]
+fn arms_tenodesis_extends_the_finger_only_with_length_dependence() {
+    let path = shared().join("models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim");
+    let model = digitus_osim::import_file(&path)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .model;
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/tenodesis");
+    let mcp_change = |case: &str| -> f64 {
+        let p = digitus_sim::protocol::read(&dir.join(format!("{case}.toml")))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let s = digitus_sim::run::simulate(&model, &p, None).unwrap_or_else(|e| panic!("{e}"));
+        let k = s
+            .names
+            .iter()
+            .position(|n| n == "2mcp_flexion")
+            .unwrap_or_else(|| panic!("mcp"));
+        let start = s.coordinates[0][k].to_degrees();
+        let end = s.coordinates[s.coordinates.len() - 1][k].to_degrees();
+        eprintln!("{case}: MCP {start:.1} -> {end:.1} deg");
+        end - start
+    };
+    assert!(mcp_change("pronated") < -60.0);
+    assert!(mcp_change("pronated_single_joint").abs() < 16.0);
+}

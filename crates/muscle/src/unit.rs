@@ -272,10 +272,18 @@ impl<C: MuscleCurves> HillMuscle<C> {
             mt_length - x
         };
         let lm = fiber_length / p.optimal_fiber_length;
-        let active = f0
-            * activation
-            * self.curves.active_force_length(lm)[0]
-            * self.curves.force_velocity(v)[0];
+        // a passive or static fibre needs neither curve: f_V(0) = 1 by
+        // construction of both curve sets
+        let active = if activation == 0.0 {
+            0.0
+        } else {
+            let fv = if v == 0.0 {
+                1.0
+            } else {
+                self.curves.force_velocity(v)[0]
+            };
+            f0 * activation * self.curves.active_force_length(lm)[0] * fv
+        };
         let passive = f0 * self.curves.fiber_force_length(lm)[0];
         let damping = f0 * self.damping * v;
         let fiber_along = (active + passive + damping) * cos;

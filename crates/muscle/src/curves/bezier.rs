@@ -20,7 +20,7 @@ use digitus_math::Real;
 /// Samples of x(u) per segment used to start Newton's method: with a guess
 /// from a table of 16 intervals the iteration converges in two to four
 /// steps on the muscle curves.
-const TABLE: usize = 16;
+const TABLE: usize = 64;
 
 /// Newton iterations before giving up on quadratic convergence; bisection
 /// guarantees progress, so this only bounds the work.
@@ -79,7 +79,7 @@ impl Segment {
         let mut u = lo + (hi - lo) * (x - x_lo) / (x_hi - x_lo);
         let scale = x_lo.abs().max(x_hi.abs()).max(1.0);
         for _ in 0..MAX_ITERATIONS {
-            let [xu, dxdu, _] = horner(&self.x, u);
+            let [xu, dxdu, d2xdu2] = horner(&self.x, u);
             let r = xu - x;
             if r.abs() <= 2.0 * Real::EPSILON * scale {
                 return u;
@@ -90,7 +90,8 @@ impl Segment {
             } else {
                 hi = u;
             }
-            let newton = u - r / dxdu;
+            // Halley's step (cubic convergence; x'' is free from Horner)
+            let newton = u - 2.0 * r * dxdu / (2.0 * dxdu * dxdu - r * d2xdu2);
             let next = if newton > lo && newton < hi {
                 newton
             } else {

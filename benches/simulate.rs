@@ -1,0 +1,40 @@
+//! The 7-second pronated tenodesis simulation of the ARMS hand-wrist model
+//! 4.3 (validation/tenodesis/pronated.toml; the model from `../shared` or
+//! `$DIGITUS_SHARED`, skipped without): wall time per run; the real-time
+//! factor is 7 s over it. Baseline in the same process: the same protocol
+//! with the extrinsic muscles replaced by single-joint curves (no path
+//! evaluation during the run).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use std::path::PathBuf;
+
+fn bench(c: &mut Criterion) {
+    let root = std::env::var_os("DIGITUS_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"));
+    let file = root.join("models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim");
+    let Ok(imp) = digitus_osim::import_file(&file) else {
+        eprintln!("simulate bench skipped: {} not found", file.display());
+        return;
+    };
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/tenodesis");
+    let mut g = c.benchmark_group("tenodesis_7s");
+    g.sample_size(10);
+    for case in ["pronated", "pronated_single_joint"] {
+        let p = digitus_sim::protocol::read(&dir.join(format!("{case}.toml")))
+            .unwrap_or_else(|e| panic!("{e}"));
+        g.bench_function(case, |b| {
+            b.iter(|| {
+                black_box(
+                    digitus_sim::run::simulate(&imp.model, &p, None)
+                        .unwrap_or_else(|e| panic!("{e}")),
+                )
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
