@@ -187,6 +187,7 @@ pub fn levenberg_marquardt(
     let mut nu = 2.0;
     let mut trial = vec![0.0; n];
     let mut r_trial = vec![0.0; m];
+    let mut j_trial = Mat::<Real>::zeros(m, n);
     let mut stop = Stop::Iterations;
     let mut iterations = 1;
     'outer: while iterations <= options.max_iterations {
@@ -259,7 +260,9 @@ pub fn levenberg_marquardt(
                 break 'outer;
             }
             evaluations += 1;
-            let trial_cost = match evaluate(&trial, &mut r_trial, None) {
+            // the trial's Jacobian comes with its residuals: an accepted
+            // trial then needs no second evaluation
+            let trial_cost = match evaluate(&trial, &mut r_trial, Some(&mut j_trial)) {
                 Ok(()) => sum_sq(&r_trial),
                 // a failed evaluation counts as a bad step: shrink it
                 Err(FitError::Evaluation(_)) | Err(FitError::NonFinite(_)) => Real::INFINITY,
@@ -274,10 +277,10 @@ pub fn levenberg_marquardt(
                 let decrease = cost - trial_cost;
                 p.copy_from_slice(&trial);
                 iterations += 1;
-                evaluate(&p, &mut r, Some(&mut j))?;
-                evaluations += 1;
+                r.copy_from_slice(&r_trial);
+                std::mem::swap(&mut j, &mut j_trial);
                 let old = cost;
-                cost = sum_sq(&r);
+                cost = trial_cost;
                 lambda *= (0.1_f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
                 if small_step {

@@ -84,7 +84,15 @@ impl FitSpec {
             parameters: vec![Parameter::TendonSlackLength],
             regularisation: 1e-6,
             bound_factor: 0.5,
-            options: Options::default(),
+            // converged when a step would change the slack lengths by less
+            // than 1e-10 of themselves or the torque error by less than
+            // 1e-8 of itself: the equilibria's own tolerance (1e-10 F0)
+            // sets a floor below which further steps only chase noise
+            options: Options {
+                step_tolerance: 1e-10,
+                cost_tolerance: 1e-8,
+                ..Options::default()
+            },
         }
     }
 }
