@@ -282,6 +282,14 @@ pub fn passive_torque_near(
     Ok((t, states))
 }
 
+/// The last evaluation's equilibria: the slack lengths they were solved
+/// for, and per measurement and muscle the fibre length and ∂lᴹ/∂lₛᵀ.
+#[derive(Clone, Debug, Default)]
+struct Warm {
+    slack: Vec<Real>,
+    fibres: Vec<Vec<[Real; 2]>>,
+}
+
 struct SlackProblem<'a> {
     units: Vec<HillMuscle>,
     parameters: &'a [Parameter],
@@ -289,8 +297,8 @@ struct SlackProblem<'a> {
     geometry: &'a Geometry,
     measured: Vec<Real>,
     weight: Real,
-    /// Fibre lengths of the last evaluation, [measurement][muscle].
-    warm: std::sync::Mutex<Vec<Vec<Real>>>,
+    /// The last evaluation's equilibria (warm starts for the next).
+    warm: std::sync::Mutex<Warm>,
 }
 
 impl SlackProblem<'_> {
@@ -332,29 +340,39 @@ impl Problem for SlackProblem<'_> {
         mut jacobian: Option<&mut Mat<Real>>,
     ) -> Result<(), String> {
         let units = self.units_at(p)?;
-        let np = self.parameters.len();
         let n_data = self.measured.len();
         let want_jacobian = jacobian.is_some();
         // each measurement on its own (rayon): the torque residual and,
-        // when asked, its Jacobian row
-        // fibre lengths of the last evaluation start this one's equilibria
+        // when asked, its Jacobian row. The last evaluation's fibre lengths,
+        // moved by their sensitivity to the slack-length change, start this
+        // one's equilibria (one Newton step usually suffices)
         let warm = self.warm.lock().map(|w| w.clone()).unwrap_or_default();
-        let rows: Vec<(Real, Vec<Real>, Vec<Real>)> = (0..n_data)
+        let slack: Vec<Real> = units.iter().map(|u| u.params.tendon_slack_length).collect();
+        let rows: Vec<(Real, Vec<Real>, Vec<[Real; 2]>)> = (0..n_data)
             .into_par_iter()
             .map(|k| {
                 let arms = &self.geometry.moment_arms[k];
-                let guess = warm.get(k).map(Vec::as_slice);
+                let guess: Option<Vec<Real>> = warm.fibres.get(k).map(|f| {
+                    f.iter()
+                        .enumerate()
+                        .map(|(i, [lm, slope])| lm + slope * (slack[i] - warm.slack[i]))
+                        .collect()
+                });
                 let (t, states) =
-                    passive_torque_near(&units, &self.geometry.lengths[k], arms, guess)?;
+                    passive_torque_near(&units, &self.geometry.lengths[k], arms, guess.as_deref())?;
                 let mut row = Vec::new();
-                if want_jacobian {
-                    row.reserve(units.len() * np);
-                    for (i, (u, s)) in units.iter().zip(&states).enumerate() {
+                let mut fibres = Vec::with_capacity(units.len());
+                for (i, (u, s)) in units.iter().zip(&states).enumerate() {
+                    let [dforce, dfibre] = if want_jacobian {
+                        u.slack_sensitivities(s, 0.0)
+                    } else {
+                        [0.0, 0.0]
+                    };
+                    fibres.push([s.fiber_length, dfibre]);
+                    if want_jacobian {
                         for par in self.parameters {
                             let d = match par {
-                                Parameter::TendonSlackLength => {
-                                    u.tendon_force_slack_sensitivity(s, 0.0)
-                                }
+                                Parameter::TendonSlackLength => dforce,
                                 Parameter::MaxIsometricForce if s.status == Status::Slack => 0.0,
                                 Parameter::MaxIsometricForce => {
                                     s.tendon_force / u.params.max_isometric_force
@@ -364,13 +382,15 @@ impl Problem for SlackProblem<'_> {
                         }
                     }
                 }
-                let fibres = states.iter().map(|s| s.fiber_length).collect();
                 Ok((t - self.measured[k], row, fibres))
             })
             .collect::<Result<_, String>>()?;
-        let mut next = Vec::with_capacity(n_data);
+        let mut next = Warm {
+            slack,
+            fibres: Vec::with_capacity(n_data),
+        };
         for (k, (res, row, fibres)) in rows.into_iter().enumerate() {
-            next.push(fibres);
+            next.fibres.push(fibres);
             r[k] = res;
             if let Some(j) = jacobian.as_deref_mut() {
                 for (c, v) in row.into_iter().enumerate() {
@@ -453,7 +473,7 @@ pub fn fit_with_geometry(
         geometry,
         measured: data.iter().map(|d| d.torque).collect(),
         weight: spec.regularisation,
-        warm: std::sync::Mutex::new(Vec::new()),
+        warm: std::sync::Mutex::new(Warm::default()),
     };
     let lower: Vec<Real> = start.iter().map(|v| v * spec.bound_factor).collect();
     let upper: Vec<Real> = start.iter().map(|v| v / spec.bound_factor).collect();

@@ -350,6 +350,15 @@ impl<C: MuscleCurves> HillMuscle<C> {
     /// dx/dlₛᵀ = −(∂g/∂lₛᵀ)/(∂g/∂x), dFᵀ/dlₛᵀ = F₀ φ'(x) dx/dlₛᵀ. A fibre
     /// held at its minimum has x fixed; a slack unit has none.
     pub fn tendon_force_slack_sensitivity(&self, state: &FiberState, activation: Real) -> Real {
+        self.slack_sensitivities(state, activation)[0]
+    }
+
+    /// [∂Fᵀ/∂lₛᵀ [N/m], ∂lᴹ/∂lₛᵀ] of a static equilibrium state, from one
+    /// implicit differentiation (see
+    /// [`tendon_force_slack_sensitivity`](Self::tendon_force_slack_sensitivity));
+    /// the second predicts the fibre length after a change of lₛᵀ (a warm
+    /// start for the next solve), with dlᴹ/dx = x/lᴹ.
+    pub fn slack_sensitivities(&self, state: &FiberState, activation: Real) -> [Real; 2] {
         let p = &self.params;
         let (f0, ls, l) = (
             p.max_isometric_force,
@@ -357,20 +366,26 @@ impl<C: MuscleCurves> HillMuscle<C> {
             state.mt_length,
         );
         let x = self.along(state.fiber_length);
+        let fiber_per_along = x / state.fiber_length;
         match (state.status, self.rigid_tendon) {
-            (Status::Slack, _) => 0.0,
-            (Status::FiberAtMinimum, true) => 0.0,
+            // a slack unit rests with its tendon just taut: x = L − lₛᵀ
+            (Status::Slack, _) => [0.0, -fiber_per_along],
+            (Status::FiberAtMinimum, true) => [0.0, 0.0],
             (Status::FiberAtMinimum, false) => {
                 let ft = self.curves.tendon_force_length((l - x) / ls);
-                -f0 * ft[1] * (l - x) / (ls * ls)
+                [-f0 * ft[1] * (l - x) / (ls * ls), 0.0]
             }
-            (Status::Converged, true) => -f0 * self.static_fiber_along(x, activation).1,
+            (Status::Converged, true) => [
+                -f0 * self.static_fiber_along(x, activation).1,
+                -fiber_per_along,
+            ],
             (Status::Converged, false) => {
                 let (_, dphi) = self.static_fiber_along(x, activation);
                 let ft = self.curves.tendon_force_length((l - x) / ls);
                 let dg_dx = dphi + ft[1] / ls;
                 let dg_dls = ft[1] * (l - x) / (ls * ls);
-                f0 * dphi * (-dg_dls / dg_dx)
+                let dx = -dg_dls / dg_dx;
+                [f0 * dphi * dx, fiber_per_along * dx]
             }
         }
     }

@@ -261,3 +261,28 @@ fn de_groote_units_balance() {
     }
     assert!(last > 1.0);
 }
+
+/// ∂lᴹ/∂lₛᵀ (the warm-start predictor of the slack fit) against central
+/// differences of the equilibrium fibre length.
+#[test]
+fn fibre_length_slack_sensitivity_matches_finite_differences() {
+    let p = fdp(Millard2012::default(), 0.0);
+    for (l, a) in [(0.39, 0.0), (0.40, 0.0), (0.395, 0.6)] {
+        let mut u = unit(&p);
+        let s = u.equilibrium(l, a).unwrap_or_else(|e| panic!("{e}"));
+        let [_, analytic] = u.slack_sensitivities(&s, a);
+        let h = 1e-7;
+        let mut fibre = |ls: f64| {
+            u.set_tendon_slack_length(ls)
+                .unwrap_or_else(|e| panic!("{e}"));
+            u.equilibrium(l, a)
+                .unwrap_or_else(|e| panic!("{e}"))
+                .fiber_length
+        };
+        let fd = (fibre(p.tendon_slack_length + h) - fibre(p.tendon_slack_length - h)) / (2.0 * h);
+        assert!(
+            (analytic - fd).abs() < 1e-4 * fd.abs().max(1e-3),
+            "L {l}, a {a}: {analytic} vs {fd}"
+        );
+    }
+}
