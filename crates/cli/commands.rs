@@ -654,11 +654,7 @@ fn import_osim(
             r.element,
             r.name,
             r.note,
-            if r.mechanics {
-                ""
-            } else {
-                " (no effect on mechanics)"
-            }
+            effect(r.mechanics)
         );
     }
     if mechanics > 0 && !allow_partial {
@@ -702,11 +698,7 @@ fn export_osim(
             r.element,
             r.name,
             r.note,
-            if r.mechanics {
-                ""
-            } else {
-                " (no effect on mechanics)"
-            }
+            effect(r.mechanics)
         );
     }
     if mechanics > 0 && !allow_partial {
@@ -724,4 +716,13 @@ fn export_osim(
         }),
         messages: vec![format!("wrote {}", out.display())],
     })
+}
+
+/// The suffix of a report line whose element does not change the mechanics.
+fn effect(mechanics: bool) -> &'static str {
+    if mechanics {
+        ""
+    } else {
+        " (no effect on mechanics)"
+    }
 }

@@ -34,36 +34,31 @@ pub enum Curves {
     DeGroote(DeGrooteCurves),
 }
 
+impl Curves {
+    /// The curve set behind the enum.
+    fn get(&self) -> &dyn MuscleCurves {
+        match self {
+            Curves::Millard(c) => c.as_ref(),
+            Curves::DeGroote(c) => c,
+        }
+    }
+}
+
 impl MuscleCurves for Curves {
     fn active_force_length(&self, l: Real) -> Eval {
-        match self {
-            Curves::Millard(c) => c.active_force_length(l),
-            Curves::DeGroote(c) => c.active_force_length(l),
-        }
+        self.get().active_force_length(l)
     }
     fn fiber_force_length(&self, l: Real) -> Eval {
-        match self {
-            Curves::Millard(c) => c.fiber_force_length(l),
-            Curves::DeGroote(c) => c.fiber_force_length(l),
-        }
+        self.get().fiber_force_length(l)
     }
     fn force_velocity(&self, v: Real) -> Eval {
-        match self {
-            Curves::Millard(c) => c.force_velocity(v),
-            Curves::DeGroote(c) => c.force_velocity(v),
-        }
+        self.get().force_velocity(v)
     }
     fn force_velocity_inverse(&self, f: Real) -> Eval {
-        match self {
-            Curves::Millard(c) => c.force_velocity_inverse(f),
-            Curves::DeGroote(c) => c.force_velocity_inverse(f),
-        }
+        self.get().force_velocity_inverse(f)
     }
     fn tendon_force_length(&self, l: Real) -> Eval {
-        match self {
-            Curves::Millard(c) => c.tendon_force_length(l),
-            Curves::DeGroote(c) => c.tendon_force_length(l),
-        }
+        self.get().tendon_force_length(l)
     }
 }
 
