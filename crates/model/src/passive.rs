@@ -254,7 +254,10 @@ pub(crate) struct MusclePassiveForces {
     replacement: Option<Vec<(CoordinateIndex, Function)>>,
 }
 
-/// Samples per coordinate range for the single-joint replacement curves.
+/// Samples per coordinate range for the single-joint replacement curves:
+/// 1.5° apart over a 180° range; the cubic spline through them agrees with
+/// the directly computed torque to 1e-4 N·m (plus 1e-4 relative) at the
+/// angles crates/model/tests/passive_forces.rs checks.
 const REPLACEMENT_SAMPLES: usize = 121;
 
 impl MusclePassiveForces {

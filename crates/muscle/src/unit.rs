@@ -453,6 +453,19 @@ impl<C: MuscleCurves> HillMuscle<C> {
             }
             return Ok(s);
         }
+        // the state at a root x of g with residual r after `it` iterations
+        let converged = |x: Real, r: Real, it: usize| {
+            let mut s = self.state(
+                Status::Converged,
+                mt_length,
+                self.fiber_from_along(x),
+                0.0,
+                activation,
+                it,
+            );
+            s.residual = r;
+            s
+        };
         // a warm start (a nearby solution) usually converges in a couple of
         // Newton steps: try them before classifying the bracket's ends
         if let Some(lm) = fiber_length_guess.filter(|l| l.is_finite() && *l > self.min_fiber_length)
@@ -468,16 +481,7 @@ impl<C: MuscleCurves> HillMuscle<C> {
                     break;
                 }
                 if r.abs() < EQUILIBRIUM_TOLERANCE {
-                    let mut s = self.state(
-                        Status::Converged,
-                        mt_length,
-                        self.fiber_from_along(x),
-                        0.0,
-                        activation,
-                        it,
-                    );
-                    s.residual = r;
-                    return Ok(s);
+                    return Ok(converged(x, r, it));
                 }
                 x -= r / dr;
             }
@@ -519,16 +523,7 @@ impl<C: MuscleCurves> HillMuscle<C> {
         for it in 1..=100 {
             let (r, dr) = g(x);
             if r.abs() < EQUILIBRIUM_TOLERANCE {
-                let mut s = self.state(
-                    Status::Converged,
-                    mt_length,
-                    self.fiber_from_along(x),
-                    0.0,
-                    activation,
-                    it,
-                );
-                s.residual = r;
-                return Ok(s);
+                return Ok(converged(x, r, it));
             }
             if r < 0.0 {
                 a = x;

@@ -136,7 +136,6 @@ impl<'a> MotionSystem<'a> {
             qddot[c.index()] = *a;
         }
         let sk = &self.model.skeleton;
-        sk.apply_couplers_velocity(&q, &mut u.clone());
         let needed = sk
             .inverse_dynamics(&q, &u, &qddot, &self.model.gravity, &[])
             .map_err(|e| e.to_string())?;

@@ -195,36 +195,67 @@ fn prescribed_coordinate_follows_its_trajectory() {
         0.05,
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let motions = (0..sk.n_coordinates())
-        .map(|k| {
-            let ck = digitus_body::CoordinateIndex(k);
-            let motion = match sk.coordinates()[k].name.as_str() {
-                "wrist_flex" => Motion::Prescribed(tr.clone()),
-                "mcp2_flex" | "pip2_flex" => Motion::Free,
-                _ => Motion::Locked(sk.default_q()[k]),
-            };
-            (ck, motion)
-        })
-        .collect();
-    let system = MotionSystem::new(&c, motions).unwrap_or_else(|e| panic!("{e}"));
-    let times: Vec<Real> = (0..=60).map(|i| i as Real * 0.02).collect();
-    let sol = integrate(
-        &system,
-        &[0.2, 0.3, 0.0, 0.0],
-        &times,
-        &OdeOptions::default(),
-        None,
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let w = sk
-        .coordinate("wrist_flex")
-        .unwrap_or_else(|| panic!())
-        .index();
-    for (t, y) in sol.times.iter().zip(&sol.states) {
-        let (q, u, _) = system.full_state(*t, &y[..2], &y[2..]);
-        let [x, v, _] = tr.at(*t);
-        assert_eq!((q[w], u[w]), (x, v));
+    let run = |wrist: Motion| {
+        let motions = (0..sk.n_coordinates())
+            .map(|k| {
+                let ck = digitus_body::CoordinateIndex(k);
+                let motion = match sk.coordinates()[k].name.as_str() {
+                    "wrist_flex" => wrist.clone(),
+                    "mcp2_flex" | "pip2_flex" => Motion::Free,
+                    _ => Motion::Locked(sk.default_q()[k]),
+                };
+                (ck, motion)
+            })
+            .collect();
+        let system = MotionSystem::new(&c, motions).unwrap_or_else(|e| panic!("{e}"));
+        let times: Vec<Real> = (0..=60).map(|i| i as Real * 0.02).collect();
+        let sol = integrate(
+            &system,
+            &[0.2, 0.3, 0.0, 0.0],
+            &times,
+            &OdeOptions::default(),
+            None,
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let w = sk
+            .coordinate("wrist_flex")
+            .unwrap_or_else(|| panic!())
+            .index();
+        let wrist_path: Vec<(Real, Real, Real)> = sol
+            .times
+            .iter()
+            .zip(&sol.states)
+            .map(|(t, y)| {
+                let (q, u, _) = system.full_state(*t, &y[..2], &y[2..]);
+                (*t, q[w], u[w])
+            })
+            .collect();
+        (wrist_path, sol.states[sol.states.len() - 1].clone())
+    };
+    let (wrist, last) = run(Motion::Prescribed(tr));
+    // the hold and the ramp written out: −0.5 rad until 0.2 s, then 1 rad/s
+    // (outside the 0.05 s corner blends)
+    for (t, q, u) in wrist {
+        let (q_exact, u_exact) = if t < 0.175 {
+            (-0.5, 0.0)
+        } else if t > 0.225 {
+            (-0.5 + (t - 0.2), 1.0)
+        } else {
+            continue;
+        };
+        assert!(
+            (q - q_exact).abs() < 1e-12 && (u - u_exact).abs() < 1e-12,
+            "t {t}: {q}, {u}"
+        );
     }
-    let last = &sol.states[sol.states.len() - 1];
+    // the moving wrist drives the free joints through M_fp q̈_p and the
+    // turning gravity: they end elsewhere than with the wrist held
+    let (_, held) = run(Motion::Locked(-0.5));
     assert!(last.iter().all(|v| v.is_finite()));
+    assert!(
+        (last[0] - held[0]).abs() > 1e-3,
+        "{} vs {}",
+        last[0],
+        held[0]
+    );
 }
