@@ -1,9 +1,10 @@
 //! The 7-second pronated tenodesis simulation of the ARMS hand-wrist model
 //! 4.3 (validation/tenodesis/pronated.toml; the model from `../shared` or
 //! `$DIGITUS_SHARED`, skipped without): wall time per run; the real-time
-//! factor is 7 s over it. Baseline in the same process: the same protocol
-//! with the extrinsic muscles replaced by single-joint curves (no path
-//! evaluation during the run).
+//! factor is 7 s over it. In the same process: the same protocol with the
+//! muscles at static equilibrium (no fibre or activation states), and the
+//! baseline with the extrinsic muscles replaced by single-joint curves (no
+//! path evaluation during the run).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -21,9 +22,17 @@ fn bench(c: &mut Criterion) {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/tenodesis");
     let mut g = c.benchmark_group("tenodesis_7s");
     g.sample_size(10);
-    for case in ["pronated", "pronated_single_joint"] {
-        let p = digitus_sim::protocol::read(&dir.join(format!("{case}.toml")))
-            .unwrap_or_else(|e| panic!("{e}"));
+    let read = |case: &str| {
+        digitus_sim::protocol::read(&dir.join(format!("{case}.toml")))
+            .unwrap_or_else(|e| panic!("{e}"))
+    };
+    let mut quasi_static = read("pronated");
+    quasi_static.muscle_states = digitus_sim::system::MuscleStates::Equilibrium;
+    for (case, p) in [
+        ("pronated", read("pronated")),
+        ("pronated_muscles_at_equilibrium", quasi_static),
+        ("pronated_single_joint", read("pronated_single_joint")),
+    ] {
         g.bench_function(case, |b| {
             b.iter(|| {
                 black_box(

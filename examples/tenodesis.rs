@@ -2,7 +2,10 @@
 //! model 4.3: the four protocols of validation/tenodesis/ (forearm pronated
 //! or supinated × extrinsic passive forces length-dependent or replaced by
 //! single-joint curves), run with digitus-sim. Prints the Markdown table of
-//! validation/tenodesis/README.md and writes one SVG plot per case there.
+//! validation/tenodesis/README.md (with the convergence check: each case
+//! rerun at half the tolerance) and writes one SVG plot of the angles per
+//! case there, and one of the tendon forces for the cases with muscle
+//! states.
 //!
 //! `cargo run --release --example tenodesis` (reads `../shared`, or
 //! `$DIGITUS_SHARED`).
@@ -23,9 +26,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     assert!(c.skeleton.coordinates()[wrist.index()].default.abs() < 1e-6);
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("validation/tenodesis");
     println!(
-        "| case | MCP after the 1 s hold [deg] | MCP at 60° wrist flexion | PIP after the hold | PIP at the end | DIP after the hold | DIP at the end | wall time [s] | real-time factor |"
+        "| case | MCP after the 1 s hold [deg] | MCP at 60° wrist flexion | PIP after the hold | PIP at the end | DIP after the hold | DIP at the end | wall time [s] | real-time factor | steps | largest change at half the tolerance [deg] |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for case in [
         "pronated",
         "supinated",
@@ -36,6 +39,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = std::time::Instant::now();
         let sim = digitus_sim::run::simulate(&model, &protocol, None)?;
         let wall = t.elapsed().as_secs_f64();
+        let mut finer = protocol.clone();
+        finer.tolerance *= 0.5;
+        let fine = digitus_sim::run::simulate(&model, &finer, None)?;
         let k = |n: &str| sim.names.iter().position(|x| x == n).ok_or("coordinate");
         let (w, mcp, pip, dip) = (
             k("flexion")?,
@@ -51,15 +57,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .unwrap_or(sim.times.len() - 1);
             sim.coordinates[i][c].to_degrees()
         };
+        let change = sim
+            .coordinates
+            .iter()
+            .zip(&fine.coordinates)
+            .flat_map(|(a, b)| [mcp, pip, dip].map(|c| (a[c] - b[c]).abs().to_degrees()))
+            .fold(0.0, f64::max);
         println!(
-            "| {case} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {wall:.2} | {:.1} |",
+            "| {case} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {wall:.2} | {:.1} | {} | {change:.1e} |",
             at(1.0, mcp),
             at(7.0, mcp),
             at(1.0, pip),
             at(7.0, pip),
             at(1.0, dip),
             at(7.0, dip),
-            protocol.duration / wall
+            protocol.duration / wall,
+            sim.stats.steps
         );
         let series = |label: &'static str, c: usize| Series {
             label,
@@ -82,6 +95,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ],
         )?;
         digitus_model::file::write_atomic(&dir.join(format!("{case}.svg")), svg.as_bytes())?;
+        if !sim.muscle_state_names.is_empty() {
+            let forces: Vec<Series> = sim
+                .muscle_names
+                .iter()
+                .enumerate()
+                .map(|(m, name)| Series {
+                    label: name.as_str(),
+                    points: sim
+                        .times
+                        .iter()
+                        .zip(&sim.muscle_forces)
+                        .map(|(t, f)| (*t, f[m]))
+                        .collect(),
+                })
+                .collect();
+            let svg = line_plot(
+                &format!("{}: passive tendon forces", protocol.name),
+                "time [s]",
+                "tendon force [N]",
+                &forces,
+            )?;
+            digitus_model::file::write_atomic(
+                &dir.join(format!("{case}_forces.svg")),
+                svg.as_bytes(),
+            )?;
+        }
     }
     Ok(())
 }

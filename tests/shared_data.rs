@@ -512,9 +512,7 @@ fn arms_slack_lengths_are_recovered_from_passive_mcp_torques() {
 /// Seed 002's tenodesis on ARMS 4.3 (validation/tenodesis): pronated, with
 /// the extrinsic muscles' length-dependent passive forces, the MCP ends at
 /// least 60° more extended than it started as the wrist flexes; with the
-/// single-joint replacement it moves far less (the issue asks under 10°;
-/// ARMS's finger moves about 13° under the turning gravity, see the
-/// README there, so the bound here is 16°).
+/// single-joint replacement it moves less than 10° (gravity alone).
 #[test]
 fn arms_tenodesis_extends_the_finger_only_with_length_dependence() {
     let path = shared().join("models/arms-hand-wrist-4.3/Hand_Wrist_Model_for_development.osim");
@@ -537,5 +535,5 @@ fn arms_tenodesis_extends_the_finger_only_with_length_dependence() {
         end - start
     };
     assert!(mcp_change("pronated") < -60.0);
-    assert!(mcp_change("pronated_single_joint").abs() < 16.0);
+    assert!(mcp_change("pronated_single_joint").abs() < 10.0);
 }

@@ -42,14 +42,52 @@ pub fn run(model: &Model, protocol: &Path, out: Option<&Path>) -> Result<Report>
         sim.stats.steps,
         sim.stats.rejected
     )];
-    if let Some(out) = out {
-        let table = Table::new(sim.names.clone(), Some(sim.times.clone()), deg.clone())?.with_meta(
-            Metadata {
-                name: Some(p.name.clone()),
-                in_degrees: Some(true),
-                ..Metadata::default()
-            },
+    // the chosen outputs beside the coordinates
+    let mut labels = sim.names.clone();
+    let mut rows = deg.clone();
+    let mut extra = Map::new();
+    let mut add = |key: &str, names: Vec<String>, values: &[Vec<f64>], suffix: &str| {
+        let mut block = Map::new();
+        for (k, name) in names.iter().enumerate() {
+            let column: Vec<f64> = values.iter().map(|r| r[k]).collect();
+            block.insert(name.clone(), json!(column));
+            labels.push(format!("{name}{suffix}"));
+            for (row, v) in rows.iter_mut().zip(&column) {
+                row.push(*v);
+            }
+        }
+        extra.insert(key.to_string(), Value::Object(block));
+    };
+    if p.output_passive_torques {
+        add(
+            "passive_torques_Nm",
+            sim.names.clone(),
+            &sim.passive_torques,
+            "_passive_moment",
         );
+    }
+    if p.output_muscle_forces && !sim.muscle_names.is_empty() {
+        add(
+            "muscle_forces_N",
+            sim.muscle_names.clone(),
+            &sim.muscle_forces,
+            "_tendon_force",
+        );
+        if !sim.muscle_state_names.is_empty() {
+            add(
+                "muscle_states",
+                sim.muscle_state_names.clone(),
+                &sim.muscle_states,
+                "",
+            );
+        }
+    }
+    if let Some(out) = out {
+        let table = Table::new(labels, Some(sim.times.clone()), rows)?.with_meta(Metadata {
+            name: Some(p.name.clone()),
+            in_degrees: Some(true),
+            ..Metadata::default()
+        });
         let format = Format::from_path(out).unwrap_or(Format::Storage);
         let text = format.write(&table)?;
         digitus_model::file::write_atomic(out, text.as_bytes())?;
@@ -109,6 +147,19 @@ pub fn run(model: &Model, protocol: &Path, out: Option<&Path>) -> Result<Report>
                     json!([sim.gravity.x, sim.gravity.y, sim.gravity.z]),
                 ),
                 ("steps".to_string(), json!(sim.stats.steps)),
+                (
+                    "integrator".to_string(),
+                    json!({
+                        "steps": sim.stats.steps,
+                        "rejected": sim.stats.rejected,
+                        "newton_failures": sim.stats.newton_failures,
+                        "derivative_evaluations": sim.stats.derivative_evaluations,
+                        "jacobians": sim.stats.jacobians,
+                        "factorisations": sim.stats.factorisations,
+                        "newton_iterations": sim.stats.newton_iterations,
+                    }),
+                ),
+                ("outputs".to_string(), Value::Object(extra)),
                 ("wall_time_s".to_string(), json!(wall)),
                 ("written".to_string(), json!(out)),
             ]

@@ -8,6 +8,7 @@ use crate::scale::Subject;
 use digitus_body::Poses;
 use digitus_body::{CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
 use digitus_math::{Real, Vec3};
+use digitus_muscle::HillMuscle;
 use digitus_path::{PathError, PathState, PointKind, tendon_point};
 
 /// A model as written in a file: names and plain values.
@@ -342,6 +343,29 @@ impl CompiledModel {
             mp.add_to(self, &poses, &mut tau)?;
         }
         Ok(tau)
+    }
+
+    /// Add to `tau` the generalised forces of the passive mechanisms that
+    /// depend on the posture and speeds alone [N·m or N]: joint springs,
+    /// limits, bushings, exponentials and single-joint replacement curves.
+    /// [`passive_forces`](Self::passive_forces) is these plus the
+    /// length-dependent muscle forces of [`passive_muscles`](Self::passive_muscles)
+    /// at static equilibrium; forward dynamics with fibre-length states
+    /// computes those from its own states.
+    pub fn joint_passive_forces(&self, poses: &Poses, qdot: &[Real], tau: &mut [Real]) {
+        self.passive
+            .add_to(&self.skeleton, poses, poses.q(), qdot, tau);
+        for mp in &self.muscle_passive {
+            mp.add_replacement(poses, tau);
+        }
+    }
+
+    /// The muscles whose length-dependent passive forces the enabled
+    /// `muscle_passive` mechanisms apply: (muscle index, Hill unit).
+    pub fn passive_muscles(&self) -> impl Iterator<Item = (usize, &HillMuscle)> {
+        self.muscle_passive
+            .iter()
+            .flat_map(|mp| mp.length_dependent_units().iter().map(|(m, u)| (*m, u)))
     }
 
     /// True if the model has passive joint forces switched on.

@@ -372,12 +372,26 @@ impl MusclePassiveForces {
     ) -> Result<(), ModelError> {
         match &self.replacement {
             None => self.add_length_dependent(model, poses, tau),
-            Some(curves) => {
-                for (c, f) in curves {
-                    tau[c.index()] += f.value(poses.q()[c.index()]);
-                }
+            Some(_) => {
+                self.add_replacement(poses, tau);
                 Ok(())
             }
+        }
+    }
+
+    /// Add the single-joint replacement torques, if this mechanism has them.
+    pub(crate) fn add_replacement(&self, poses: &Poses, tau: &mut [Real]) {
+        for (c, f) in self.replacement.iter().flatten() {
+            tau[c.index()] += f.value(poses.q()[c.index()]);
+        }
+    }
+
+    /// The units whose length-dependent forces this mechanism applies
+    /// (none when single-joint curves replace them): (muscle index, unit).
+    pub(crate) fn length_dependent_units(&self) -> &[(usize, HillMuscle)] {
+        match self.replacement {
+            None => &self.units,
+            Some(_) => &[],
         }
     }
 }

@@ -650,6 +650,12 @@ impl<C: MuscleCurves> HillMuscle<C> {
         }
     }
 
+    /// True if the tendon is treated as rigid: the fibre length follows
+    /// the path, with no fibre-length state.
+    pub fn has_rigid_tendon(&self) -> bool {
+        self.rigid_tendon
+    }
+
     /// Fibre velocity of a rigid-tendon unit from the muscle-tendon
     /// lengthening speed: l̇ᴹ = L̇ cos α [m/s].
     pub fn rigid_fiber_velocity(&self, fiber_length: Real, mt_velocity: Real) -> Real {

@@ -160,7 +160,12 @@ pub struct PathState {
     pub active: Vec<usize>,
 }
 
-/// Warm-start memory for repeated evaluations of one path.
+/// Warm-start memory for repeated evaluations of one path: each wrap
+/// starts from its last solution. It follows the branch it is on, so where
+/// two local geodesics compete (an ellipsoid whose shorter side changes
+/// along a motion) it can stay on the longer one that a cold evaluation
+/// would not choose (seen on ARMS 4.3's FDPI over its `FDP` ellipsoid:
+/// 0.08 mm). Use it where speed matters more than history-free answers.
 #[derive(Clone, Debug, Default)]
 pub struct PathWarm {
     wraps: Vec<Option<WarmStart>>,
@@ -293,7 +298,8 @@ impl Path {
     }
 
     /// Evaluate the path at the posture of `poses`. `warm` (optional)
-    /// speeds up repeated evaluations without changing the answer.
+    /// speeds up repeated evaluations; it converges to the same geodesic
+    /// while that stays the shortest (see [`PathWarm`]).
     pub fn evaluate(
         &self,
         sk: &Skeleton,

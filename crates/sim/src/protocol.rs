@@ -22,6 +22,7 @@
 //! pieces = [{ hold_s = 1.0 }, { ramp_deg_s = 20.0, to_deg = 60.0 }]
 //! ```
 
+use crate::system::MuscleStates;
 use crate::trajectory::{Piece, Trajectory};
 use digitus_math::Real;
 use serde::Deserialize;
@@ -53,6 +54,39 @@ struct FileProtocol {
     prescribed: Vec<FilePrescribed>,
     #[serde(default)]
     tolerance: Option<Real>,
+    #[serde(default)]
+    muscles: FileMuscles,
+    #[serde(default)]
+    outputs: FileOutputs,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct FileMuscles {
+    #[serde(default)]
+    states: Option<String>,
+    #[serde(default)]
+    excitation: BTreeMap<String, Real>,
+    #[serde(default)]
+    minimum_activation: Option<Real>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileOutputs {
+    #[serde(default = "yes")]
+    passive_torques: bool,
+    #[serde(default = "yes")]
+    muscle_forces: bool,
+}
+
+impl Default for FileOutputs {
+    fn default() -> Self {
+        Self {
+            passive_torques: true,
+            muscle_forces: true,
+        }
+    }
 }
 
 /// A mechanism switch: on/off, or for a `muscle_passive` mechanism also
@@ -103,10 +137,16 @@ struct FileInitial {
 #[serde(deny_unknown_fields)]
 struct FilePrescribed {
     coordinate: String,
-    start_deg: Real,
+    #[serde(default)]
+    start_deg: Option<Real>,
     #[serde(default = "default_blend")]
     blend_s: Real,
+    #[serde(default)]
     pieces: Vec<FilePiece>,
+    #[serde(default)]
+    motion: Option<String>,
+    #[serde(default)]
+    column: Option<String>,
 }
 
 fn default_blend() -> Real {
@@ -144,8 +184,10 @@ pub enum GravitySetting {
     Vector([Real; 3]),
     /// 9.80665 m/s² along the motion that the coordinate's positive
     /// (`sign` +1) or negative (−1) direction gives the mass centre of the
-    /// segments it moves, at the initial posture: a hand held so that
-    /// gravity assists (say) wrist flexion, whatever the model's ground.
+    /// segments it moves, at the model's default posture with the
+    /// protocol's initial coordinates (prescribed coordinates at their
+    /// defaults): a hand held so that gravity assists (say) wrist flexion,
+    /// whatever the model's ground.
     Assists {
         /// Coordinate name.
         coordinate: String,
@@ -189,6 +231,12 @@ pub struct Protocol {
     pub prescribed: Vec<Prescribed>,
     /// Relative tolerance of the integrator (default 1e-6).
     pub tolerance: Real,
+    /// Muscle states: equilibrium or dynamic, with excitations.
+    pub muscle_states: MuscleStates,
+    /// Write the passive generalised forces.
+    pub output_passive_torques: bool,
+    /// Write the muscles' tendon forces.
+    pub output_muscle_forces: bool,
 }
 
 /// Parse protocol text; `file` names the source in errors.
@@ -249,6 +297,28 @@ pub fn parse(text: &str, file: Option<&Path>) -> Result<Protocol, String> {
     };
     let mut prescribed = Vec::new();
     for p in raw.prescribed {
+        if let Some(motion) = &p.motion {
+            if !p.pieces.is_empty() || p.start_deg.is_some() {
+                return Err(fail(format!(
+                    "prescribed '{}': give either motion (with column) or start_deg with pieces, not both",
+                    p.coordinate
+                )));
+            }
+            let column = p.column.as_deref().unwrap_or(&p.coordinate);
+            let trajectory = from_motion(file, motion, column)
+                .map_err(|e| fail(format!("prescribed '{}': {e}", p.coordinate)))?;
+            prescribed.push(Prescribed {
+                coordinate: p.coordinate,
+                trajectory,
+            });
+            continue;
+        }
+        let Some(start_deg) = p.start_deg else {
+            return Err(fail(format!(
+                "prescribed '{}': give start_deg and pieces, or motion = \"file.mot\"",
+                p.coordinate
+            )));
+        };
         let mut pieces = Vec::new();
         for (i, fp) in p.pieces.iter().enumerate() {
             let piece = match (fp.hold_s, fp.ramp_deg_s, fp.to_deg, &fp.spline) {
@@ -271,7 +341,7 @@ pub fn parse(text: &str, file: Option<&Path>) -> Result<Protocol, String> {
             };
             pieces.push(piece);
         }
-        let trajectory = Trajectory::new(p.start_deg.to_radians(), &pieces, p.blend_s)
+        let trajectory = Trajectory::new(start_deg.to_radians(), &pieces, p.blend_s)
             .map_err(|e| fail(format!("prescribed '{}': {e}", p.coordinate)))?;
         prescribed.push(Prescribed {
             coordinate: p.coordinate,
@@ -282,6 +352,32 @@ pub fn parse(text: &str, file: Option<&Path>) -> Result<Protocol, String> {
     if !(tolerance > 0.0 && tolerance < 0.1) {
         return Err(fail(format!(
             "tolerance must lie in (0, 0.1), got {tolerance}"
+        )));
+    }
+    let muscle_states = match raw.muscles.states.as_deref() {
+        None | Some("dynamic") => MuscleStates::Dynamic {
+            excitations: raw.muscles.excitation.into_iter().collect(),
+            minimum_activation: raw.muscles.minimum_activation,
+        },
+        Some("equilibrium") => {
+            if !raw.muscles.excitation.is_empty() || raw.muscles.minimum_activation.is_some() {
+                return Err(fail(
+                    "[muscles]: states = \"equilibrium\" is passive (zero activation): it takes no excitation or minimum_activation".into(),
+                ));
+            }
+            MuscleStates::Equilibrium
+        }
+        Some(other) => {
+            return Err(fail(format!(
+                "[muscles] states: expected \"dynamic\" or \"equilibrium\", got \"{other}\""
+            )));
+        }
+    };
+    if let Some(a) = raw.muscles.minimum_activation
+        && !(0.0..1.0).contains(&a)
+    {
+        return Err(fail(format!(
+            "[muscles] minimum_activation must lie in [0, 1), got {a}"
         )));
     }
     Ok(Protocol {
@@ -322,7 +418,48 @@ pub fn parse(text: &str, file: Option<&Path>) -> Result<Protocol, String> {
             .collect(),
         prescribed,
         tolerance,
+        muscle_states,
+        output_passive_torques: raw.outputs.passive_torques,
+        output_muscle_forces: raw.outputs.muscle_forces,
     })
+}
+
+/// A trajectory through the samples of one column of a motion file
+/// (.mot/.sto/.csv; angles converted as its header says), the protocol's
+/// t = 0 at the file's first row; `motion` is relative to the protocol
+/// file's folder.
+fn from_motion(protocol: Option<&Path>, motion: &str, column: &str) -> Result<Trajectory, String> {
+    let path = match protocol.and_then(Path::parent) {
+        Some(dir) => dir.join(motion),
+        None => Path::new(motion).to_path_buf(),
+    };
+    let table = digitus_motion::read_file(&path).map_err(|e| e.to_string())?;
+    let table = digitus_motion::coordinates_si(&table, &[column]).map_err(|e| e.to_string())?;
+    let time = table
+        .time()
+        .ok_or_else(|| format!("{}: no time column", path.display()))?
+        .to_vec();
+    let values = table.column(column).ok_or_else(|| {
+        format!(
+            "{}: no column '{column}' (columns: {})",
+            path.display(),
+            table.labels().join(", ")
+        )
+    })?;
+    if time.len() < 2 {
+        return Err(format!("{}: needs at least two rows", path.display()));
+    }
+    let t0 = time[0];
+    let times: Vec<Real> = time.iter().map(|t| t - t0).collect();
+    Trajectory::new(
+        values[0],
+        &[Piece::Spline {
+            times,
+            values: values.clone(),
+        }],
+        0.0,
+    )
+    .map_err(|e| format!("{}: column '{column}': {e}", path.display()))
 }
 
 /// Read a protocol file.

@@ -18,8 +18,19 @@ pub struct Simulation {
     pub names: Vec<String>,
     /// Coordinate values [rad or m], [time][coordinate].
     pub coordinates: Vec<Vec<Real>>,
-    /// Passive generalised forces [N·m or N], [time][coordinate].
+    /// Passive generalised forces [N·m or N], [time][coordinate]: the
+    /// joint mechanisms plus the muscles' tendon forces through their
+    /// moment arms.
     pub passive_torques: Vec<Vec<Real>>,
+    /// Names of the muscles of the `muscle_passive` mechanisms.
+    pub muscle_names: Vec<String>,
+    /// Their tendon forces [N], [time][muscle].
+    pub muscle_forces: Vec<Vec<Real>>,
+    /// Muscle state names (`<muscle>_fiber_length`, `<muscle>_activation`)
+    /// and values [m or 1], [time][state], with dynamic muscle states.
+    pub muscle_state_names: Vec<String>,
+    /// Muscle state values, [time][state].
+    pub muscle_states: Vec<Vec<Real>>,
     /// The gravity used, in the ground frame [m/s²].
     pub gravity: Vec3,
     /// Integrator statistics.
@@ -95,6 +106,11 @@ pub fn simulate(
     for (name, v) in &protocol.initial {
         q0[coordinate(&compiled, name)?.index()] = *v;
     }
+    // the hand orientation for `gravity.assists`: the posture before the
+    // prescribed coordinates leave their defaults (seed 002's "hand
+    // horizontal" is the neutral wrist, not the 60° extension it starts in)
+    let mut q_orientation = q0.clone();
+    sk.apply_couplers(&mut q_orientation);
     for p in &protocol.prescribed {
         q0[coordinate(&compiled, &p.coordinate)?.index()] = p.trajectory.at(0.0)[0];
     }
@@ -108,7 +124,7 @@ pub fn simulate(
             sign,
         } => {
             let c = coordinate(&compiled, c)?;
-            assisting_gravity(&compiled, &q0, c, *sign)?
+            assisting_gravity(&compiled, &q_orientation, c, *sign)?
         }
     };
     // motions
@@ -140,7 +156,7 @@ pub fn simulate(
             ));
         }
     }
-    let system = MotionSystem::new(&compiled, motions)?;
+    let system = MotionSystem::new(&compiled, motions, &protocol.muscle_states)?;
     let free: Vec<CoordinateIndex> = system.free().to_vec();
     let mut qf: Vec<Real> = free.iter().map(|c| q0[c.index()]).collect();
     if protocol.equilibrium {
@@ -149,6 +165,7 @@ pub fn simulate(
     let n = free.len();
     let mut y0 = qf.clone();
     y0.extend(std::iter::repeat_n(0.0, n));
+    y0.extend(system.equilibrium_muscle_states(0.0, &qf)?);
     let steps = (protocol.duration / protocol.output_step).round() as usize;
     let times: Vec<Real> = (0..=steps)
         .map(|i| (i as Real * protocol.output_step).min(protocol.duration))
@@ -162,12 +179,24 @@ pub fn simulate(
         min_jacobian_increment: 10.0,
         ..OdeOptions::default()
     };
-    let sol = integrate(&system, &y0, &times, &options, progress).map_err(|e| e.to_string())?;
+    // nothing free: the prescribed motion is played back (outputs only)
+    let sol = if y0.is_empty() {
+        crate::ode::Solution {
+            states: vec![Vec::new(); times.len()],
+            times: times.clone(),
+            stats: Stats::default(),
+        }
+    } else {
+        integrate(&system, &y0, &times, &options, progress).map_err(|e| e.to_string())?
+    };
     let mut coordinates = Vec::with_capacity(sol.times.len());
     let mut passive = Vec::with_capacity(sol.times.len());
+    let mut muscle_forces = Vec::with_capacity(sol.times.len());
     for (t, y) in sol.times.iter().zip(&sol.states) {
-        let (q, u, _) = system.full_state(*t, &y[..n], &y[n..]);
-        passive.push(compiled.passive_forces(&q, &u).map_err(|e| e.to_string())?);
+        let (q, _, _) = system.full_state(*t, &y[..n], &y[n..2 * n]);
+        let (tau, forces) = system.outputs(*t, y)?;
+        passive.push(tau);
+        muscle_forces.push(forces);
         coordinates.push(q);
     }
     Ok(Simulation {
@@ -175,6 +204,10 @@ pub fn simulate(
         names: sk.coordinates().iter().map(|c| c.name.clone()).collect(),
         coordinates,
         passive_torques: passive,
+        muscle_names: system.muscle_names(),
+        muscle_forces,
+        muscle_state_names: system.muscle_state_names(),
+        muscle_states: sol.states.iter().map(|y| y[2 * n..].to_vec()).collect(),
         gravity: compiled.gravity,
         stats: sol.stats,
     })

@@ -11,7 +11,7 @@ use digitus_math::function::Function;
 use digitus_math::{Iso3, Mat3, Real, Vec3};
 use digitus_model::{Gravity, JointSpringDamper, Mechanism, MechanismKind, Model, hand};
 use digitus_sim::ode::{AbsoluteTolerance, OdeOptions, integrate};
-use digitus_sim::system::{Motion, MotionSystem};
+use digitus_sim::system::{Motion, MotionSystem, MuscleStates};
 use digitus_sim::trajectory::{Piece, Trajectory};
 
 /// A phalanx-sized body (5 g, mass centre 2 cm from the axis) on a hinge
@@ -94,8 +94,12 @@ fn spring_damper_pendulum_matches_the_damped_oscillator() {
     let theta = compiled
         .coordinate("theta")
         .unwrap_or_else(|e| panic!("{e}"));
-    let system =
-        MotionSystem::new(&compiled, vec![(theta, Motion::Free)]).unwrap_or_else(|e| panic!("{e}"));
+    let system = MotionSystem::new(
+        &compiled,
+        vec![(theta, Motion::Free)],
+        &MuscleStates::Equilibrium,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let times: Vec<Real> = (0..=200).map(|i| i as Real * 0.005).collect();
     let options = OdeOptions {
         relative_tolerance: 1e-9,
@@ -144,7 +148,8 @@ fn undamped_finger_keeps_its_energy() {
             )
         })
         .collect();
-    let system = MotionSystem::new(&c, motions).unwrap_or_else(|e| panic!("{e}"));
+    let system = MotionSystem::new(&c, motions, &MuscleStates::Equilibrium)
+        .unwrap_or_else(|e| panic!("{e}"));
     let times: Vec<Real> = (0..=500).map(|i| i as Real * 0.02).collect();
     let options = OdeOptions {
         relative_tolerance: 1e-9,
@@ -207,7 +212,8 @@ fn prescribed_coordinate_follows_its_trajectory() {
                 (ck, motion)
             })
             .collect();
-        let system = MotionSystem::new(&c, motions).unwrap_or_else(|e| panic!("{e}"));
+        let system = MotionSystem::new(&c, motions, &MuscleStates::Equilibrium)
+            .unwrap_or_else(|e| panic!("{e}"));
         let times: Vec<Real> = (0..=60).map(|i| i as Real * 0.02).collect();
         let sol = integrate(
             &system,
@@ -258,4 +264,177 @@ fn prescribed_coordinate_follows_its_trajectory() {
         last[0],
         held[0]
     );
+}
+
+/// The pendulum with a passive muscle from a base point O to a link point
+/// P(θ) = Rz(θ)·(0, −d, 0) (a straight path: L = |P − O|, r = −dL/dθ in
+/// closed form), its fibre length and activation as states. Started away
+/// from rest, it settles where the spring balances the muscle,
+/// k θ = r(θ) Fᵀ(L(θ)), found here by bisection on that closed form with
+/// the muscle unit's own static equilibrium; the fibre-length state ends at
+/// that equilibrium's fibre length.
+#[test]
+fn muscle_states_settle_at_the_closed_form_balance() {
+    let (k, c) = (0.05, 2e-3);
+    let (mut model, _) = pendulum(k, c);
+    let (origin, d) = (Vec3::new(0.01, 0.08, 0.0), 0.02);
+    let hill = digitus_muscle::MuscleTendon {
+        max_isometric_force: 100.0,
+        optimal_fiber_length: 0.03,
+        tendon_slack_length: 0.06,
+        pennation_at_optimal: 0.0,
+        max_contraction_velocity: 10.0,
+        activation: digitus_muscle::Activation::default(),
+        model: digitus_muscle::HillModel::Millard2012(Default::default()),
+    };
+    let point = |segment: &str, p: Vec3| digitus_model::muscle::PointDef {
+        segment: segment.into(),
+        position: p,
+        kind: digitus_model::muscle::PointDefKind::Fixed,
+    };
+    model.muscles.push(digitus_model::muscle::MuscleDef {
+        name: "M".into(),
+        points: vec![
+            point("base", origin),
+            point("link", Vec3::new(0.0, -d, 0.0)),
+        ],
+        wraps: vec![],
+        origin_on: None,
+        hill: Some(hill.clone()),
+    });
+    model.mechanisms.push(Mechanism {
+        name: "muscle_passive".into(),
+        enabled: true,
+        kind: MechanismKind::MusclePassive(digitus_model::MusclePassive {
+            muscles: vec![],
+            length_dependent: true,
+            reference: vec![],
+        }),
+    });
+    let protocol = digitus_sim::protocol::parse(
+        r#"
+format = "digitus-protocol"
+version = 1
+duration_s = 3.0
+output_step_s = 0.5
+free = ["theta"]
+[initial]
+coordinates_deg = { theta = 30.0 }
+[muscles]
+states = "dynamic"
+minimum_activation = 0.0
+"#,
+        None,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let sim = digitus_sim::run::simulate(&model, &protocol, None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sim.muscle_state_names, ["M_fiber_length", "M_activation"]);
+    let unit = digitus_muscle::HillMuscle::new(&hill).unwrap_or_else(|e| panic!("{e}"));
+    let geometry = |theta: Real| {
+        let p = Vec3::new(d * theta.sin(), -d * theta.cos(), 0.0);
+        let dp = Vec3::new(d * theta.cos(), d * theta.sin(), 0.0);
+        let l = (p - origin).norm();
+        (l, -(p - origin).dot(&dp) / l)
+    };
+    let imbalance = |theta: Real| {
+        let (l, r) = geometry(theta);
+        let f = unit
+            .equilibrium(l, 0.0)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .tendon_force;
+        r * f - k * theta
+    };
+    let (mut lo, mut hi) = (-1.5, 1.5);
+    assert!(imbalance(lo) > 0.0 && imbalance(hi) < 0.0);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if imbalance(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let rest = 0.5 * (lo + hi);
+    let (l_rest, r_rest) = geometry(rest);
+    let f_rest = unit
+        .equilibrium(l_rest, 0.0)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        f_rest.tendon_force > 1.0 && r_rest.abs() > 1e-3,
+        "the muscle must matter: {} N, {r_rest} m",
+        f_rest.tendon_force
+    );
+    let last = sim.coordinates.len() - 1;
+    let theta = sim.coordinates[last][0];
+    assert!(
+        (theta - rest).abs() < 1e-6,
+        "rest {theta} rad, closed form {rest} rad"
+    );
+    let fiber = sim.muscle_states[last][0];
+    assert!(
+        (fiber - f_rest.fiber_length).abs() < 1e-7,
+        "fibre {fiber} m, equilibrium {} m",
+        f_rest.fiber_length
+    );
+    assert!((sim.muscle_forces[last][0] - f_rest.tendon_force).abs() < 1e-3 * f_rest.tendon_force);
+    // it started away from rest and moved
+    assert!((sim.coordinates[0][0] - rest).abs() > 0.1);
+}
+
+/// A coordinate prescribed from a .mot column (degrees, as its header
+/// says) passes through the file's samples at the file's times.
+#[test]
+fn prescribed_from_a_motion_file_passes_through_its_samples() {
+    let dir = std::env::temp_dir().join(format!("digitus-mot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let samples = [
+        (0.5, 0.0),
+        (0.75, 20.0),
+        (1.0, 35.0),
+        (1.25, 30.0),
+        (1.5, 10.0),
+    ];
+    let mut mot = String::from(
+        "wrist\nversion=1\nnRows=5\nnColumns=2\ninDegrees=yes\nendheader\ntime\tangle\n",
+    );
+    for (t, v) in samples {
+        mot.push_str(&format!("{t}\t{v}\n"));
+    }
+    std::fs::write(dir.join("wrist.mot"), mot).unwrap_or_else(|e| panic!("{e}"));
+    let text = r#"
+format = "digitus-protocol"
+version = 1
+duration_s = 1.0
+output_step_s = 0.25
+free = []
+[[prescribed]]
+coordinate = "theta"
+motion = "wrist.mot"
+column = "angle"
+"#;
+    let path = dir.join("p.toml");
+    std::fs::write(&path, text).unwrap_or_else(|e| panic!("{e}"));
+    let protocol = digitus_sim::protocol::read(&path).unwrap_or_else(|e| panic!("{e}"));
+    let (model, _) = pendulum(0.05, 1e-3);
+    let sim = digitus_sim::run::simulate(&model, &protocol, None).unwrap_or_else(|e| panic!("{e}"));
+    for (t, q) in sim.times.iter().zip(&sim.coordinates) {
+        let (_, v) = samples
+            .iter()
+            .find(|(ts, _)| (ts - 0.5 - t).abs() < 1e-12)
+            .unwrap_or_else(|| panic!("no sample at {t}"));
+        assert!(
+            (q[0].to_degrees() - v).abs() < 1e-9,
+            "t {t}: {} deg, file {v}",
+            q[0].to_degrees()
+        );
+    }
+    // a missing column is named
+    let bad = text.replace("column = \"angle\"", "column = \"angel\"");
+    std::fs::write(&path, bad).unwrap_or_else(|e| panic!("{e}"));
+    let e = digitus_sim::protocol::read(&path).err().unwrap_or_default();
+    assert!(
+        e.contains("no column 'angel'") && e.contains("angle"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }
