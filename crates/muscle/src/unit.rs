@@ -25,6 +25,13 @@ pub const MIN_DAMPING: Real = 0.001;
 /// Residual bound of a converged equilibrium, in units of F₀.
 pub const EQUILIBRIUM_TOLERANCE: Real = 1e-10;
 
+/// Residual bound of the fibre velocity's force balance, in units of F₀:
+/// near rounding, because forward dynamics differences the fibre velocity
+/// for its Jacobian (with β = 0.1 a residual of 1e-10 would leave ṽ
+/// uncertain by 1e-9, a tenth of what a √ε change of a slack fibre's
+/// length moves it).
+const VELOCITY_TOLERANCE: Real = 1e-14;
+
 /// The curves of the implemented models.
 #[derive(Clone, Debug)]
 pub enum Curves {
@@ -615,7 +622,7 @@ impl<C: MuscleCurves> HillMuscle<C> {
             let mut v = 0.0_f64.clamp(a, b);
             for it in 0..100 {
                 let (r, dr) = h(v);
-                if r.abs() < EQUILIBRIUM_TOLERANCE {
+                if r.abs() < VELOCITY_TOLERANCE {
                     return Ok(v);
                 }
                 if r < 0.0 {

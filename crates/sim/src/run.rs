@@ -175,8 +175,11 @@ pub fn simulate(
         absolute_tolerance: AbsoluteTolerance::Uniform(protocol.tolerance * 1e-2),
         max_step: protocol.output_step.max(1e-3) * 10.0,
         // the passive forces come from inner solvers (wraps, muscle
-        // equilibria): difference the Jacobian above their noise
-        min_jacobian_increment: 10.0,
+        // equilibria): difference the Jacobian at least one tolerance unit
+        // apart, above their noise; ten units made Newton fail at loose
+        // tolerances on the tendons' curved toe regions (with fibre
+        // states, ARMS tenodesis at rtol 1e-5: 19,962 steps against 664)
+        min_jacobian_increment: 1.0,
         ..OdeOptions::default()
     };
     // nothing free: the prescribed motion is played back (outputs only)
