@@ -414,8 +414,14 @@ fn export_osim_round_trip_through_the_cli_keeps_kinematics() {
     let o = osim.to_string_lossy().to_string();
     let out = digitus(&["export-osim", "--help"]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("--allow-partial"));
-    let r = json(&["export-osim", "--out", &o, "--json"]);
-    assert_eq!(r["partial"], false, "{r}");
+    // the default hand's lumbrical originates on the FDP tendon and its
+    // muscle_passive mechanism is off: OpenSim can hold neither, so the
+    // export is refused unless asked for
+    let refused = digitus(&["export-osim", "--out", &o]);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("LU2"));
+    let r = json(&["export-osim", "--out", &o, "--json", "--allow-partial"]);
+    assert_eq!(r["partial"], true, "{r}");
     // the forearm (the root) is a body welded to OpenSim's ground
     assert_eq!(r["bodies"], 21, "{r}");
     let set = [

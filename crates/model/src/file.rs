@@ -1646,7 +1646,7 @@ mod tests {
     #[test]
     fn muscles_and_obstacles_round_trip() {
         use crate::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind, TendonOrigin};
-        let mut m = default_hand();
+        let mut m = crate::hand::skeleton();
         m.obstacles.push(ObstacleDef {
             name: "mcp2_head".into(),
             segment: "metacarpal2".into(),

@@ -200,6 +200,25 @@ fn frustum(l: Real, d_prox: Real, d_dist: Real, breadth_scale: Real) -> MassSpec
 
 /// The default right hand for the reference subject (HL 182 mm, HB 85 mm).
 pub fn default_hand() -> Model {
+    with_muscles(&crate::hand_muscles::designs())
+}
+
+/// The default skeleton with the given muscle designs (the design example
+/// calibrates them; [`default_hand`] uses the calibrated ones).
+pub fn with_muscles(designs: &[crate::hand_muscles::MuscleDesign]) -> Model {
+    let mut model = skeleton();
+    crate::hand_muscles::add_muscles(&mut model, designs)
+        .expect("the built-in muscle designs name the default hand's joints");
+    model.mechanisms.push(Mechanism {
+        name: "muscle_passive".into(),
+        enabled: false,
+        kind: MechanismKind::MusclePassive(crate::hand_muscles::muscle_passive()),
+    });
+    model
+}
+
+/// The default hand's skeleton and joint mechanisms, without muscles.
+pub fn skeleton() -> Model {
     let Subject {
         hand_length: hl,
         hand_breadth: hb,

@@ -18,6 +18,7 @@ mod error;
 pub mod file;
 
 pub mod hand;
+pub mod hand_muscles;
 mod mechanism;
 mod model;
 pub mod muscle;

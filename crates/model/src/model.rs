@@ -405,6 +405,28 @@ impl CompiledModel {
     /// originates on a tendon starts at the host's material point and its
     /// moment arms include that point's sliding.
     pub fn muscle_geometry(&self, poses: &Poses, m: usize) -> Result<MuscleGeometry, PathError> {
+        self.muscle_geometry_with(poses, m, true)
+    }
+
+    /// [`muscle_geometry`](Self::muscle_geometry) with the origin of a
+    /// muscle that originates on a tendon held where it is, on the bone:
+    /// its moment arms leave out the host tendon's sliding (what a cadaver
+    /// experiment measures with the lumbrical's origin freed from the FDP
+    /// tendon and loaded on its own). Other muscles are unaffected.
+    pub fn muscle_geometry_origin_held(
+        &self,
+        poses: &Poses,
+        m: usize,
+    ) -> Result<MuscleGeometry, PathError> {
+        self.muscle_geometry_with(poses, m, false)
+    }
+
+    fn muscle_geometry_with(
+        &self,
+        poses: &Poses,
+        m: usize,
+        origin_slides: bool,
+    ) -> Result<MuscleGeometry, PathError> {
         let sk = &self.skeleton;
         let mp = &self.muscles[m];
         let (state, grad) = match mp.origin_on {
@@ -418,9 +440,12 @@ impl CompiledModel {
                 let hs = h.evaluate(sk, poses, None)?;
                 let tp = tendon_point(h, sk, poses, &hs, distal)?;
                 let state = mp.path.evaluate_from(sk, poses, Some(tp.position), None)?;
-                let grad = mp
-                    .path
-                    .length_gradient_from(sk, poses, &state, Some(&tp.jacobian));
+                let grad = mp.path.length_gradient_from(
+                    sk,
+                    poses,
+                    &state,
+                    origin_slides.then_some(&tp.jacobian),
+                );
                 (state, grad)
             }
         };

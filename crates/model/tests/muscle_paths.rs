@@ -7,7 +7,7 @@ use digitus_model::{Model, Subject, hand, scale_model};
 use digitus_path::Shape;
 
 fn extensor_model() -> Model {
-    let mut m = hand::default_hand();
+    let mut m = hand::skeleton();
     m.obstacles.push(ObstacleDef {
         name: "mcp2_cylinder".into(),
         segment: "proximal2".into(),

@@ -42,7 +42,7 @@ fn bushing() -> Bushing {
 
 /// The hand with only `mechanisms` (couplers too, when asked).
 fn model(keep_couplers: bool, extra: MechanismKind) -> Model {
-    let mut m = hand::default_hand();
+    let mut m = hand::skeleton();
     m.mechanisms
         .retain(|k| keep_couplers && matches!(k.kind, MechanismKind::CoordinateCoupling(_)));
     m.mechanisms.push(Mechanism {

@@ -251,7 +251,21 @@ fn check(d: &Diff) {
 
 #[test]
 fn default_hand_round_trips() {
-    let m = hand::default_hand();
+    // without what OpenSim cannot hold: the lumbrical's origin on the FDP
+    // tendon, and muscle passive forces switched off (OpenSim's are always
+    // on)
+    let mut m = hand::default_hand();
+    m.muscles.retain(|mu| mu.origin_on.is_none());
+    m.set_enabled("muscle_passive", true).unwrap();
+    // under the name the import gives OpenSim's muscle passive forces
+    for k in &mut m.mechanisms {
+        if let MechanismKind::MusclePassive(mp) = &mut k.kind {
+            k.name = "osim_muscle_passive".into();
+            // the single-joint reference posture matters only without
+            // length dependence, which OpenSim cannot hold
+            mp.reference.clear();
+        }
+    }
     let (report, back) = round_trip(&m);
     // solids become explicit values, the subject is left out: nothing that
     // changes the mechanics
@@ -271,7 +285,7 @@ fn default_hand_round_trips() {
 
 #[test]
 fn switched_on_mechanisms_round_trip() {
-    let mut m = hand::default_hand();
+    let mut m = hand::skeleton();
     m.set_enabled("joint_viscoelasticity", true).unwrap();
     m.set_enabled("finger_rhythm", true).unwrap();
     m.set_enabled("gravity", false).unwrap();
@@ -291,7 +305,7 @@ fn switched_on_mechanisms_round_trip() {
 /// obstacle, conditional and moving points, the three Hill models, a path
 /// without a force model, coordinate limits and a bushing.
 fn hand_with_muscles() -> Model {
-    let mut m = hand::default_hand();
+    let mut m = hand::skeleton();
     let at = |j: &str| {
         m.skeleton
             .joints
@@ -604,7 +618,7 @@ fn what_opensim_cannot_hold_is_reported() {
 
 #[test]
 fn joint_chains_beyond_a_custom_joint_are_split() {
-    let mut m = hand::default_hand();
+    let mut m = hand::skeleton();
     // a translation after the rotations of the wrist, and a fourth rotation
     let j = m
         .skeleton

@@ -1,0 +1,520 @@
+//! The default hand's muscles: paths built from joint crossings, Hill
+//! parameters from ARMS 4.3.
+//!
+//! # Paths
+//! Every muscle is an origin, a sequence of joint crossings and an
+//! insertion (a lumbrical's origin is a material point of the FDP tendon).
+//! At a crossing of joint J the tendon passes two via points at (x, ±a, z)
+//! in the joint frame, a proximal and distal of the joint centre (`x` from
+//! the flexion axis, volar positive; `z` across it, radial positive; a from
+//! [`via_distance`]), and a cylinder of radius |x| on the flexion axis on
+//! its side. Bending the joint towards the tendon's side (a flexor in
+//! flexion) lets it bowstring between the via points: the moment arm grows
+//! from |x| as the chord moves away from the axis (Landsmeer's model II).
+//! Bending it away (an extensor in flexion, over the joint head; a flexor
+//! in hyperextension, on the volar plate) wraps it over the cylinder: the
+//! moment arm is |x| (model III). The abduction (deviation) moment arm
+//! about the floating axis is about `z`. The mean moment arm of
+//! each crossing over its coordinate's range is set, to 1e-3 mm, by the
+//! crossing's (x, z), calibrated by `cargo run --release --example
+//! design_hand_paths` (which also derives the targets: see models/README.md).
+//!
+//! # The extensor mechanism
+//! Distal to the MCP the extensors (EDC2, EIP) run in the central slip over
+//! the PIP and in the terminal tendon over the DIP; the lumbrical and the
+//! palmar interosseous join the lateral bands, which run along the sides
+//! of the proximal phalanx and pass dorsal to the PIP and DIP axes to the
+//! terminal tendon. So the intrinsics extend the PIP and DIP as the
+//! cadavers show (An et al. 1983), which models without an extensor
+//! mechanism (AnyBody, seed 003; ARMS 4.3; MyoHand) cannot. The first
+//! dorsal interosseous inserts on the proximal phalanx.
+//!
+//! # Hill parameters
+//! Maximum isometric force, optimal fibre length, pennation and tendon
+//! slack length from the ARMS hand-wrist model 4.3 (McFarland et al. 2022,
+//! after Saul et al. 2015 and the architecture of Lieber et al. 1990,
+//! 1992, and Jacobson et al. 1992), Millard 2012 curves with OpenSim's
+//! defaults and fibre damping 0.1 (seed 002). Optimal fibre and tendon
+//! slack lengths are scaled by the ratio of digitus' muscle-tendon length
+//! to ARMS's at the neutral posture (as scaling a model does), so that each
+//! fibre works at the same normalised length. The first dorsal
+//! interosseous combines ARMS's two heads (forces summed, lengths
+//! force-weighted).
+
+use crate::mechanism::MusclePassive;
+use crate::model::Model;
+use crate::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind, TendonOrigin};
+use digitus_math::{Iso3, Real, Vec3};
+use digitus_muscle::{Activation, HillModel, Millard2012, MuscleTendon};
+use digitus_path::Shape;
+
+/// One joint crossing: the joint, and the tendon's offsets there in the
+/// joint frame [mm]: `flex` from the flexion axis (volar positive), `lateral`
+/// across it (radial positive).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Crossing {
+    /// Joint name (`wrist`, `mcp2`, `pip2`, `dip2`).
+    pub joint: &'static str,
+    /// Offset from the flexion axis, volar positive [mm].
+    pub flex_mm: Real,
+    /// Offset across the flexion axis, radial positive [mm].
+    pub lateral_mm: Real,
+}
+
+/// Hill parameters of a muscle as ARMS 4.3 gives them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArmsHill {
+    /// F₀ [N].
+    pub max_isometric_force: Real,
+    /// l₀ᴹ [m].
+    pub optimal_fiber_length: Real,
+    /// lₛᵀ [m].
+    pub tendon_slack_length: Real,
+    /// α₀ [rad].
+    pub pennation: Real,
+    /// Muscle-tendon length of the ARMS path at ARMS's neutral posture [m]
+    /// (the reference of the length ratio).
+    pub arms_length: Real,
+}
+
+/// A muscle of the default hand.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MuscleDesign {
+    /// digitus name.
+    pub name: &'static str,
+    /// The ARMS 4.3 muscle(s) its parameters come from.
+    pub arms: &'static [&'static str],
+    /// Origin: segment and position [mm] (or, with `origin_on`, the
+    /// segment whose side the origin lies on).
+    pub origin: (&'static str, [Real; 3]),
+    /// Origin on a host tendon: host and the host's path length from the
+    /// origin to its insertion [mm].
+    pub origin_on: Option<(&'static str, Real)>,
+    /// Points between crossings: (after crossing k, segment, position [mm]).
+    pub extra: &'static [(usize, &'static str, [Real; 3])],
+    /// Joint crossings in path order.
+    pub crossings: Vec<Crossing>,
+    /// Insertion: segment and position [mm].
+    pub insertion: (&'static str, [Real; 3]),
+    /// Hill parameters.
+    pub hill: ArmsHill,
+}
+
+/// Distance [m] of a crossing's via points from the joint centre along
+/// the bone. At flexion q the chord between via points at (x, ±a) turns by
+/// q; the two would pass each other (the tendon then lengthening as the
+/// joint bends further) at q = 2 atan(a/|x|), so a = |x| tan((q_m + 10°)/2)
+/// with q_m the range's extreme towards the tendon's side (flexion for a
+/// volar tendon). At a universal joint the second rotation (up to φ) moves
+/// the distal via point along the bone by up to |z| sin φ: a also exceeds
+/// 1.2 |z| tan φ + 1 mm. At least 3 mm.
+fn via_distance(x: Real, z: Real, flex: [Real; 2], lateral: Option<[Real; 2]>) -> Real {
+    let q_m = if x > 0.0 { flex[1] } else { -flex[0] }.max(0.0);
+    let bend = x.abs() * (0.5 * (q_m + 10f64.to_radians())).tan();
+    let turn = lateral.map_or(0.0, |r| {
+        let phi = r[0].abs().max(r[1].abs());
+        1.2 * z.abs() * phi.tan() + 0.001
+    });
+    bend.max(turn).max(0.003)
+}
+
+/// Half length of the crossings' cylinders [m]: wider than any tendon's
+/// lateral offset plus its sideways travel.
+const CYLINDER_HALF_LENGTH: Real = 0.05;
+
+fn mm(v: [Real; 3]) -> Vec3 {
+    Vec3::new(v[0], v[1], v[2]) * 1e-3
+}
+
+fn fixed(segment: &str, position: Vec3) -> PointDef {
+    PointDef {
+        segment: segment.into(),
+        position,
+        kind: PointDefKind::Fixed,
+    }
+}
+
+/// The muscles' paths and obstacles, and the `muscle_passive` mechanism's
+/// muscle list, added to a model that has the default hand's skeleton.
+pub fn add_muscles(model: &mut Model, designs: &[MuscleDesign]) -> Result<(), String> {
+    for d in designs {
+        let mut points = vec![fixed(d.origin.0, mm(d.origin.1))];
+        let mut wraps = Vec::new();
+        for (k, c) in d.crossings.iter().enumerate() {
+            let joint = model
+                .skeleton
+                .joints
+                .iter()
+                .find(|j| j.name == c.joint)
+                .ok_or_else(|| format!("muscle '{}': no joint '{}'", d.name, c.joint))?;
+            let (x, z) = (c.flex_mm * 1e-3, c.lateral_mm * 1e-3);
+            let range = |axis: usize| {
+                joint
+                    .axes
+                    .get(axis)
+                    .and_then(|ax| {
+                        model
+                            .skeleton
+                            .coordinates
+                            .iter()
+                            .find(|k| k.name == ax.coordinate)
+                    })
+                    .map(|k| k.range)
+            };
+            let flex_range = range(0).unwrap_or([0.0, 0.0]);
+            let a = via_distance(x, z, flex_range, range(1));
+            if x.abs() < 1e-4 {
+                return Err(format!(
+                    "muscle '{}' at '{}': the offset from the flexion axis must be at least 0.1 mm",
+                    d.name, c.joint
+                ));
+            }
+            let frame: Iso3 = joint.frame_in_parent;
+            points.push(fixed(
+                &joint.parent,
+                frame.transform_point(&Vec3::new(x, a, z).into()).coords,
+            ));
+            let obstacle = format!("{}_{}", d.name, c.joint);
+            wraps.push((obstacle.clone(), points.len() - 1));
+            model.obstacles.push(ObstacleDef {
+                name: obstacle,
+                segment: joint.parent.clone(),
+                frame,
+                // a capsule as wide as the joint (the tendon never reaches
+                // its caps)
+                shape: Shape::Cylinder {
+                    radius: x.abs(),
+                    half_length: Some(CYLINDER_HALF_LENGTH),
+                },
+                hint: Some(Vec3::new(x.signum() * 0.01, 0.0, 0.0)),
+                skip_when_end_inside: false,
+            });
+            points.push(fixed(&joint.child, Vec3::new(x, -a, z)));
+            for (after, segment, p) in d.extra {
+                if *after == k {
+                    points.push(fixed(segment, mm(*p)));
+                }
+            }
+        }
+        points.push(fixed(d.insertion.0, mm(d.insertion.1)));
+        let h = &d.hill;
+        model.muscles.push(MuscleDef {
+            name: d.name.into(),
+            points,
+            wraps,
+            origin_on: d.origin_on.map(|(host, distal)| TendonOrigin {
+                muscle: host.into(),
+                distal_length: distal * 1e-3,
+            }),
+            hill: Some(MuscleTendon {
+                max_isometric_force: h.max_isometric_force,
+                optimal_fiber_length: h.optimal_fiber_length,
+                tendon_slack_length: h.tendon_slack_length,
+                pennation_at_optimal: h.pennation,
+                max_contraction_velocity: 10.0,
+                activation: Activation::default(),
+                model: HillModel::Millard2012(Millard2012::default()),
+            }),
+        });
+    }
+    Ok(())
+}
+
+/// The `muscle_passive` mechanism of the default hand (off by default):
+/// every muscle's passive force through its moment arms.
+pub fn muscle_passive() -> MusclePassive {
+    MusclePassive {
+        muscles: Vec::new(),
+        length_dependent: true,
+        reference: vec![("wrist_dev".into(), 0.0), ("wrist_flex".into(), 0.0)],
+    }
+}
+
+/// Calibrated crossing offsets (muscle, joint, flex [mm], lateral [mm]),
+/// written by `cargo run --release --example design_hand_paths`; a
+/// crossing not listed keeps its initial offsets of [`designs`].
+pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
+    ("FDS2", "wrist", 12.0982, 4.0844),
+    ("FDS2", "mcp2", 9.1604, -0.2256),
+    ("FDS2", "pip2", 4.9145, 0.0000),
+    ("FDP2", "wrist", 10.5306, 4.1743),
+    ("FDP2", "mcp2", 8.1893, 0.6462),
+    ("FDP2", "pip2", 5.4120, 0.0000),
+    ("FDP2", "dip2", 3.3773, 0.0000),
+    ("EDC2", "wrist", -14.2789, 2.6865),
+    ("EDC2", "mcp2", -8.3322, 0.1955),
+    ("EDC2", "pip2", -3.1003, 0.0000),
+    ("EDC2", "dip2", -2.1425, 0.0000),
+    ("EIP", "wrist", -10.2868, 1.5074),
+    ("EIP", "mcp2", -7.4834, -1.1717),
+    ("EIP", "pip2", -2.7042, 0.0000),
+    ("EIP", "dip2", -1.8688, 0.0000),
+    ("LU2", "mcp2", 6.4880, 4.5858),
+    ("LU2", "pip2", -1.2557, 4.0000),
+    ("LU2", "dip2", -0.8678, 0.0000),
+    ("RI2", "mcp2", 2.4548, 6.3655),
+    ("UI2", "mcp2", 5.3666, -5.8934),
+    ("UI2", "pip2", -2.4434, -4.0000),
+    ("UI2", "dip2", -1.6885, 0.0000),
+    ("ECRL", "wrist", -8.9249, 18.3481),
+    ("ECRB", "wrist", -12.0701, 10.1466),
+    ("ECU", "wrist", -2.3838, -22.1364),
+    ("FCR", "wrist", 13.1206, 8.7076),
+    ("FCU", "wrist", 13.5156, -18.0666),
+    ("PL", "wrist", 19.1895, 6.9010),
+];
+
+/// Hill parameters (muscle, F₀ [N], l₀ᴹ [m], lₛᵀ [m], α₀ [rad]) with the
+/// lengths scaled to digitus' paths, written by the same example.
+pub const HILL: &[(&str, Real, Real, Real, Real)] = &[
+    ("FDS2", 162.5000, 0.088767, 0.294625, 0.104720), // ARMS FDSI x 1.0631
+    ("FDP2", 197.3000, 0.067302, 0.275169, 0.122173), // ARMS FDPI x 0.8986
+    ("EDC2", 48.8000, 0.068390, 0.340564, 0.052360),  // ARMS EDCI x 0.9770
+    ("EIP", 47.3000, 0.058745, 0.190598, 0.104720),   // ARMS EIP x 0.9974
+    ("LU2", 5.5900, 0.092367, 0.001607, 0.020944),    // ARMS LUMI x 1.3585
+    ("RI2", 76.2100, 0.021111, 0.031005, 0.160570),   // ARMS 1stDI_MC1+1stDI_MC2 x 0.8203
+    ("UI2", 38.1000, 0.067657, 0.043838, 0.109956),   // ARMS 1stPI x 2.2051
+    ("ECRL", 337.3000, 0.083604, 0.251843, 0.000000), // ARMS ECRL x 1.0321
+    ("ECRB", 252.5000, 0.059684, 0.226801, 0.157080), // ARMS ECRB x 1.0202
+    ("ECU", 192.9000, 0.059244, 0.217642, 0.069813),  // ARMS ECU x 0.9525
+    ("FCR", 407.9000, 0.060987, 0.236955, 0.052360),  // ARMS FCR x 0.9711
+    ("FCU", 479.8000, 0.047630, 0.247976, 0.209440),  // ARMS FCU x 0.9358
+    ("PL", 101.0000, 0.057114, 0.241170, 0.069813),   // ARMS PL x 0.8952
+];
+
+fn crossing(muscle: &str, joint: &'static str, flex_mm: Real, lateral_mm: Real) -> Crossing {
+    let (flex_mm, lateral_mm) = CALIBRATED
+        .iter()
+        .find(|(m, j, _, _)| *m == muscle && *j == joint)
+        .map_or((flex_mm, lateral_mm), |(_, _, x, z)| (*x, *z));
+    Crossing {
+        joint,
+        flex_mm,
+        lateral_mm,
+    }
+}
+
+/// ARMS 4.3's Hill parameters (McFarland et al. 2022) of the muscles the
+/// default hand takes them from: (ARMS name, F₀ [N], l₀ᴹ [m], lₛᵀ [m],
+/// α₀ [rad]).
+pub const ARMS_HILL: &[(&str, Real, Real, Real, Real)] = &[
+    ("FDSI", 162.5, 0.0835, 0.277144648, 0.10471976),
+    ("FDPI", 197.3, 0.0749, 0.306233827, 0.12217305),
+    ("EDCI", 48.8, 0.0700, 0.34858342, 0.05235988),
+    ("EIP", 47.3, 0.0589, 0.1911, 0.10471976),
+    ("LUMI", 5.59, 0.067990909, 0.001182965, 0.020943951),
+    ("1stDI_MC1", 60.7, 0.022370114, 0.0417197, 0.160570291),
+    ("1stDI_MC2", 15.51, 0.038904545, 0.022443526, 0.160570291),
+    ("1stPI", 38.1, 0.030681818, 0.01988032, 0.109955743),
+    ("ECRL", 337.3, 0.081, 0.244, 0.0),
+    ("ECRB", 252.5, 0.0585, 0.2223, 0.1570796),
+    ("ECU", 192.9, 0.0622, 0.2285, 0.0698132),
+    ("FCR", 407.9, 0.0628, 0.244, 0.0523599),
+    ("FCU", 479.8, 0.0509, 0.265, 0.2094395),
+    ("PL", 101.0, 0.0638, 0.2694, 0.06981317),
+];
+
+/// ARMS's parameters of `names` combined (one muscle: itself; two heads:
+/// forces summed, lengths and pennation force-weighted), with `arms_length`
+/// 0 until the design example measures it.
+pub fn arms_hill(names: &[&str]) -> ArmsHill {
+    let rows: Vec<_> = names
+        .iter()
+        .filter_map(|n| ARMS_HILL.iter().find(|r| r.0 == *n))
+        .collect();
+    let f: Real = rows.iter().map(|r| r.1).sum();
+    let w = |k: fn(&(&str, Real, Real, Real, Real)) -> Real| -> Real {
+        rows.iter().map(|r| r.1 * k(r)).sum::<Real>() / f
+    };
+    ArmsHill {
+        max_isometric_force: f,
+        optimal_fiber_length: w(|r| r.2),
+        tendon_slack_length: w(|r| r.3),
+        pennation: w(|r| r.4),
+        arms_length: 0.0,
+    }
+}
+
+fn hill(name: &str, arms: &[&str]) -> ArmsHill {
+    let mut h = arms_hill(arms);
+    if let Some((_, f, l0, ls, pen)) = HILL.iter().find(|r| r.0 == name) {
+        h.max_isometric_force = *f;
+        h.optimal_fiber_length = *l0;
+        h.tendon_slack_length = *ls;
+        h.pennation = *pen;
+    }
+    h
+}
+
+/// The default hand's muscles: the index finger's seven and the six wrist
+/// muscles. Positions [mm] in segment frames (X volar, Y proximal, Z
+/// radial); origins after the anatomy (humeral epicondyles about 26 cm
+/// proximal of the wrist centre, the supracondylar ridge 29 cm, the ulna's
+/// shaft for FDP and EIP), insertions on the phalanx or metacarpal bases.
+/// The crossings' initial offsets are ARMS 4.3's mean moment arms; the
+/// calibrated ones are in [`CALIBRATED`].
+pub fn designs() -> Vec<MuscleDesign> {
+    let d = |name: &'static str,
+             arms: &'static [&'static str],
+             origin: (&'static str, [Real; 3]),
+             crossings: Vec<Crossing>,
+             insertion: (&'static str, [Real; 3])| MuscleDesign {
+        name,
+        arms,
+        origin,
+        origin_on: None,
+        extra: &[],
+        crossings,
+        insertion,
+        hill: hill(name, arms),
+    };
+    let mut out = vec![
+        d(
+            "FDS2",
+            &["FDSI"],
+            ("forearm", [10.0, 260.0, -20.0]),
+            vec![
+                crossing("FDS2", "wrist", 14.0, 1.0),
+                crossing("FDS2", "mcp2", 11.3, -0.2),
+                crossing("FDS2", "pip2", 7.2, 0.0),
+            ],
+            ("middle2", [5.0, -15.0, 0.0]),
+        ),
+        d(
+            "FDP2",
+            &["FDPI"],
+            ("forearm", [8.0, 200.0, -15.0]),
+            vec![
+                crossing("FDP2", "wrist", 12.0, 1.0),
+                crossing("FDP2", "mcp2", 10.1, 0.6),
+                crossing("FDP2", "pip2", 7.9, 0.0),
+                crossing("FDP2", "dip2", 4.2, 0.0),
+            ],
+            ("distal2", [3.5, -8.0, 0.0]),
+        ),
+        d(
+            "EDC2",
+            &["EDCI"],
+            ("forearm", [-10.0, 260.0, 20.0]),
+            vec![
+                crossing("EDC2", "wrist", -10.0, 2.0),
+                crossing("EDC2", "mcp2", -8.5, 0.2),
+                crossing("EDC2", "pip2", -2.8, 0.0),
+                crossing("EDC2", "dip2", -2.2, 0.0),
+            ],
+            ("distal2", [-3.0, -8.0, 0.0]),
+        ),
+        d(
+            "EIP",
+            &["EIP"],
+            ("forearm", [-8.0, 100.0, -10.0]),
+            vec![
+                crossing("EIP", "wrist", -10.0, -2.0),
+                crossing("EIP", "mcp2", -7.7, -1.2),
+                crossing("EIP", "pip2", -2.6, 0.0),
+                crossing("EIP", "dip2", -1.9, 0.0),
+            ],
+            ("distal2", [-3.0, -8.0, 0.0]),
+        ),
+        MuscleDesign {
+            name: "LU2",
+            arms: &["LUMI"],
+            origin: ("metacarpal2", [6.0, -40.0, 3.0]),
+            origin_on: Some(("FDP2", 90.0)),
+            extra: &[(0, "proximal2", [0.0, -18.0, 8.0])],
+            crossings: vec![
+                crossing("LU2", "mcp2", 8.0, 4.6),
+                crossing("LU2", "pip2", -1.8, 4.0),
+                crossing("LU2", "dip2", -0.7, 0.0),
+            ],
+            insertion: ("distal2", [-3.0, -8.0, 0.0]),
+            hill: hill("LU2", &["LUMI"]),
+        },
+        d(
+            "RI2",
+            &["1stDI_MC1", "1stDI_MC2"],
+            ("metacarpal2", [0.0, -20.0, 9.0]),
+            vec![crossing("RI2", "mcp2", 3.0, 6.4)],
+            ("proximal2", [1.0, -8.0, 8.0]),
+        ),
+        MuscleDesign {
+            name: "UI2",
+            arms: &["1stPI"],
+            origin: ("metacarpal2", [4.0, -20.0, -9.0]),
+            origin_on: None,
+            extra: &[(0, "proximal2", [0.0, -18.0, -8.0])],
+            crossings: vec![
+                crossing("UI2", "mcp2", 6.6, -5.9),
+                crossing("UI2", "pip2", -2.6, -4.0),
+                crossing("UI2", "dip2", -1.6, 0.0),
+            ],
+            insertion: ("distal2", [-3.0, -8.0, 0.0]),
+            hill: hill("UI2", &["1stPI"]),
+        },
+    ];
+    let wrist = |name: &'static str,
+                 arms: &'static [&'static str],
+                 origin: [Real; 3],
+                 flex: Real,
+                 dev: Real,
+                 insertion: (&'static str, [Real; 3])| {
+        d(
+            name,
+            arms,
+            ("forearm", origin),
+            vec![crossing(name, "wrist", flex, dev)],
+            insertion,
+        )
+    };
+    out.extend([
+        wrist(
+            "ECRL",
+            &["ECRL"],
+            [-5.0, 290.0, 25.0],
+            -9.7,
+            22.0,
+            ("metacarpal2", [-8.0, -4.0, 0.0]),
+        ),
+        wrist(
+            "ECRB",
+            &["ECRB"],
+            [-8.0, 260.0, 20.0],
+            -15.0,
+            14.9,
+            ("metacarpal3", [-8.0, -4.0, 0.0]),
+        ),
+        wrist(
+            "ECU",
+            &["ECU"],
+            [-8.0, 260.0, -20.0],
+            -5.3,
+            -27.7,
+            ("metacarpal5", [-6.0, -4.0, -6.0]),
+        ),
+        wrist(
+            "FCR",
+            &["FCR"],
+            [10.0, 260.0, -15.0],
+            15.6,
+            5.6,
+            ("metacarpal2", [8.0, -4.0, 0.0]),
+        ),
+        wrist(
+            "FCU",
+            &["FCU"],
+            [8.0, 260.0, -25.0],
+            14.2,
+            -21.7,
+            ("carpals", [10.0, -5.0, -20.0]),
+        ),
+        wrist(
+            "PL",
+            &["PL"],
+            [10.0, 260.0, -18.0],
+            16.0,
+            0.5,
+            ("carpals", [14.0, -15.0, 0.0]),
+        ),
+    ]);
+    out
+}
