@@ -180,12 +180,16 @@ fn main() -> Result<(), Error> {
     for iteration in 0..30 {
         let model = digitus_model::hand::with_muscles(&designs).compile()?;
         let mut worst: Real = 0.0;
+        let mut worst_at = String::new();
         for (i, d) in designs.iter_mut().enumerate() {
             for (k, c) in d.crossings.iter_mut().enumerate() {
                 let (flex, lateral) = coordinates(c.joint);
                 let (tf, tl, _) = targets[i][k];
                 let got = arm(&model, &[d.name], flex)?;
-                worst = worst.max((got - tf).abs());
+                if (got - tf).abs() > worst {
+                    worst = (got - tf).abs();
+                    worst_at = format!("{} {} flexion", d.name, c.joint);
+                }
                 if got * tf > 0.0 {
                     c.flex_mm *= tf / got;
                 } else {
@@ -193,12 +197,17 @@ fn main() -> Result<(), Error> {
                 }
                 if let (Some(l), Some(tl)) = (lateral, tl) {
                     let got = arm(&model, &[d.name], l)?;
-                    worst = worst.max((got - tl).abs());
-                    c.lateral_mm += tl - got;
+                    if (got - tl).abs() > worst {
+                        worst = (got - tl).abs();
+                        worst_at = format!("{} {} lateral", d.name, c.joint);
+                    }
+                    // damped: near a universal joint's range ends the
+                    // response to the lateral offset is weaker
+                    c.lateral_mm = (c.lateral_mm + 0.8 * (tl - got)).clamp(-40.0, 40.0);
                 }
             }
         }
-        eprintln!("calibration {iteration}: largest miss {worst:.5} mm");
+        eprintln!("calibration {iteration}: largest miss {worst:.5} mm ({worst_at})");
         if worst < 1e-4 {
             break;
         }

@@ -691,3 +691,52 @@ fn fit_slack_recovers_a_slack_length_from_a_torque_file() {
         "line 3",
     );
 }
+
+/// `digitus validate` on the embedded hand: the JSON groups follow the
+/// documented layout, the index finger's summary agrees with its cells
+/// (recomputed here), the report is a self-contained HTML page with its
+/// plots; a model without the validated muscles is an error naming them.
+#[test]
+fn validate_reports_the_default_hand() {
+    let d = temp_dir("validate");
+    let out = d.join("report");
+    let o = out.to_string_lossy().to_string();
+    let r = json(&["validate", "--out", &o, "--json"]);
+    let groups = r["groups"].as_array().unwrap_or_else(|| panic!("{r}"));
+    let index = groups
+        .iter()
+        .find(|g| g["name"] == "index finger")
+        .unwrap_or_else(|| panic!("{r}"));
+    let cells = index["cells"].as_array().unwrap_or_else(|| panic!("cells"));
+    assert_eq!(cells.len(), 26);
+    let (mut sum2, mut within) = (0.0, 0);
+    for c in cells {
+        let e = c["model_mm"].as_f64().unwrap_or(f64::NAN) - c["exp_mm"].as_f64().unwrap_or(0.0);
+        assert!((e - c["error_mm"].as_f64().unwrap_or(f64::NAN)).abs() < 1e-9);
+        sum2 += e * e;
+        within += usize::from(e.abs() <= c["sd_mm"].as_f64().unwrap_or(0.0));
+    }
+    let rmse = (sum2 / 26.0_f64).sqrt();
+    assert!((rmse - index["rmse_mm"].as_f64().unwrap_or(f64::NAN)).abs() < 1e-9);
+    assert_eq!(index["within_sd"].as_u64(), Some(within as u64));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(html.starts_with("<!DOCTYPE html>") && html.ends_with("</html>"));
+    assert!(
+        html.matches("<svg").count() >= 8,
+        "plots, error bars, drawing"
+    );
+    assert!(
+        !html.contains("http://")
+            || html.matches("http://www.w3.org/2000/svg").count()
+                == html.matches("http://").count(),
+        "no external resources"
+    );
+    // a model without the validated muscles
+    let bare = d.join("bare.toml");
+    digitus_model::file::write(&digitus_model::hand::skeleton(), &bare)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let b = bare.to_string_lossy().to_string();
+    let e = digitus(&["validate", "--model", &b, "--out", &o]);
+    assert!(!e.status.success());
+    assert!(String::from_utf8_lossy(&e.stderr).contains("FDP2"));
+}

@@ -195,6 +195,26 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Moment-arm validation against cadaver data (docs/validation.md):
+    /// the index finger against An et al. 1983, the wrist against Loren et
+    /// al. 1996 (seed 003 Table 3), with an HTML report.
+    ///
+    /// Per cell: model, experimental mean, SD, error, within 1 SD; RMSE
+    /// and within-SD count per group beside AnyBody and MyoHand; with
+    /// --json {"groups": [{"name", "rmse_mm", "within_sd", "n", "cells":
+    /// [{"muscle", "joint", "model_mm", "exp_mm", "sd_mm", "error_mm",
+    /// "within_sd"}]}]}.
+    Validate {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Folder of the HTML report (index.html).
+        #[arg(long, value_name = "DIR", default_value = "out/validation")]
+        out: PathBuf,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Muscle-path tools.
     Path {
         /// The path tool.

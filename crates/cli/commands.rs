@@ -118,6 +118,14 @@ pub fn run(command: &Command) -> Result<Report> {
             let m = load::model(model.model.as_deref())?;
             crate::simulate::run(&m, protocol, out.as_deref())
         }
+        Command::Validate {
+            model,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::validate::run(&m, out)
+        }
         Command::FitSlack {
             model,
             data,
@@ -360,6 +368,7 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::MomentArms { json, .. }
         | Command::FitSlack { json, .. }
         | Command::Simulate { json, .. }
+        | Command::Validate { json, .. }
         | Command::Muscle {
             command: None,
             json,

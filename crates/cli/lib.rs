@@ -11,6 +11,7 @@ pub mod muscle;
 pub mod plot;
 pub mod probe;
 pub mod simulate;
+pub mod validate;
 
 /// The result of a command.
 #[derive(Debug)]

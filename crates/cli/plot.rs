@@ -11,17 +11,48 @@ pub struct Series<'a> {
     pub points: Vec<(f64, f64)>,
 }
 
-const COLOURS: [RGBColor; 5] = [
+const COLOURS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(23, 190, 207),
 ];
 
 /// A 640 × 420 line plot with axis labels and a legend, as SVG text.
 pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<String> {
-    let all = || series.iter().flat_map(|s| s.points.iter());
+    band_plot(title, x_label, y_label, series, &[])
+}
+
+/// [`line_plot`] with a shaded horizontal band [y_lo, y_hi] across the x
+/// range behind series k, in its colour, for each `(k, y_lo, y_hi)` of
+/// `bands` (an experimental mean ± SD).
+pub fn band_plot(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+    bands: &[(usize, f64, f64)],
+) -> Result<String> {
+    let band_points: Vec<(f64, f64)> = bands
+        .iter()
+        .flat_map(|&(k, lo, hi)| {
+            let x = series
+                .get(k)
+                .and_then(|s| s.points.first())
+                .map_or(0.0, |p| p.0);
+            [(x, lo), (x, hi)]
+        })
+        .collect();
+    let all = || {
+        series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .chain(band_points.iter())
+    };
     let finite = |v: f64| v.is_finite();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(x, y) in all() {
@@ -58,6 +89,15 @@ pub fn line_plot(title: &str, x_label: &str, y_label: &str, series: &[Series]) -
             .y_desc(y_label)
             .draw()
             .map_err(|e| err(&e))?;
+        for &(k, lo, hi) in bands {
+            let colour = COLOURS[k % COLOURS.len()];
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x0, lo), (x1, hi)],
+                    colour.mix(0.15).filled(),
+                )))
+                .map_err(|e| err(&e))?;
+        }
         for (i, s) in series.iter().enumerate() {
             let colour = COLOURS[i % COLOURS.len()];
             chart

@@ -8,7 +8,7 @@
 use crate::error::{Location, ModelError};
 use crate::mechanism::{
     Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointExponential, JointSpringDamper,
-    Mechanism, MechanismKind, MusclePassive, SegmentFrame,
+    Mechanism, MechanismKind, MusclePassive, SegmentFrame, Wrapping,
 };
 use crate::model::Model;
 use crate::muscle::{MuscleDef, ObstacleDef, PointDef, PointDefKind, TendonOrigin};
@@ -299,7 +299,8 @@ struct FileMechanism {
         skip_serializing_if = "Option::is_none"
     )]
     exponentials: Option<Vec<FileExponential>>,
-    /// muscle_passive: the muscles (all with Hill models if omitted)
+    /// muscle_passive: the muscles (all with Hill models if omitted);
+    /// wrapping: the muscles the switch applies to (all if omitted)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     muscles: Option<Vec<String>>,
     /// muscle_passive: false replaces the forces by single-joint curves
@@ -731,22 +732,24 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             ("limit", m.limits.is_some()),
             ("bushing", m.bushings.is_some()),
             ("exponential", m.exponentials.is_some()),
+            ("muscles", m.muscles.is_some()),
             (
-                "muscles/length_dependent/reference_deg",
-                m.muscles.is_some() || m.length_dependent.is_some() || m.reference_deg.is_some(),
+                "length_dependent/reference_deg",
+                m.length_dependent.is_some() || m.reference_deg.is_some(),
             ),
         ];
-        let own = match kind {
-            "gravity" => "forearm/gravity_m_s2",
-            "joint_viscoelastic" => "joint",
-            "coordinate_coupling" => "coupler",
-            "coordinate_limit" => "limit",
-            "bushing" => "bushing",
-            "joint_exponential" => "exponential",
-            "muscle_passive" => "muscles/length_dependent/reference_deg",
-            _ => "",
+        let own: &[&str] = match kind {
+            "gravity" => &["forearm/gravity_m_s2"],
+            "joint_viscoelastic" => &["joint"],
+            "coordinate_coupling" => &["coupler"],
+            "coordinate_limit" => &["limit"],
+            "bushing" => &["bushing"],
+            "joint_exponential" => &["exponential"],
+            "muscle_passive" => &["muscles", "length_dependent/reference_deg"],
+            "wrapping" => &["muscles"],
+            _ => &[],
         };
-        if let Some((key, _)) = present.iter().find(|(k, p)| *p && *k != own) {
+        if let Some((key, _)) = present.iter().find(|(k, p)| *p && !own.contains(k)) {
             return Err(fail(
                 m.kind.span(),
                 format!("key '{key}' does not belong to a {kind} mechanism"),
@@ -894,11 +897,14 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
                     reference,
                 })
             }
+            "wrapping" => MechanismKind::Wrapping(Wrapping {
+                muscles: m.muscles.clone().unwrap_or_default(),
+            }),
             other => {
                 return Err(fail(
                     m.kind.span(),
                     format!(
-                        "key 'kind': expected gravity, joint_viscoelastic, coordinate_coupling, coordinate_limit, bushing, joint_exponential or muscle_passive, got \"{other}\""
+                        "key 'kind': expected gravity, joint_viscoelastic, coordinate_coupling, coordinate_limit, bushing, joint_exponential, muscle_passive or wrapping, got \"{other}\""
                     ),
                 ));
             }
@@ -1376,6 +1382,7 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                                 .collect(),
                         );
                     }
+                    MechanismKind::Wrapping(w) => out.muscles = Some(w.muscles.clone()),
                     MechanismKind::CoordinateCoupling(list) => {
                         out.couplers = Some(
                             list.iter()

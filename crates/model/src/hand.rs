@@ -24,7 +24,9 @@
 //! * DIP-PIP coupling θ_DIP = ⅔ θ_PIP: Rijpkema & Girard 1991 (the finger
 //!   rhythm seed 003 implements after van Zwieten et al. 2015).
 
-use crate::mechanism::{ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind};
+use crate::mechanism::{
+    ForearmOrientation, Gravity, JointSpringDamper, Mechanism, MechanismKind, Wrapping,
+};
 use crate::model::Model;
 use crate::scale::Subject;
 use digitus_body::mass::HAND_DENSITY;
@@ -213,6 +215,12 @@ pub fn with_muscles(designs: &[crate::hand_muscles::MuscleDesign]) -> Model {
         name: "muscle_passive".into(),
         enabled: false,
         kind: MechanismKind::MusclePassive(crate::hand_muscles::muscle_passive()),
+    });
+    // switched off: every muscle runs over its via points only (seed 003's VIA)
+    model.mechanisms.push(Mechanism {
+        name: "wrapping".into(),
+        enabled: true,
+        kind: MechanismKind::Wrapping(Wrapping { muscles: vec![] }),
     });
     model
 }

@@ -100,22 +100,28 @@ pub struct MuscleDesign {
     pub hill: ArmsHill,
 }
 
-/// Distance [m] of a crossing's via points from the joint centre along
-/// the bone. At flexion q the chord between via points at (x, ±a) turns by
-/// q; the two would pass each other (the tendon then lengthening as the
-/// joint bends further) at q = 2 atan(a/|x|), so a = |x| tan((q_m + 10°)/2)
-/// with q_m the range's extreme towards the tendon's side (flexion for a
-/// volar tendon). At a universal joint the second rotation (up to φ) moves
-/// the distal via point along the bone by up to |z| sin φ: a also exceeds
-/// 1.2 |z| tan φ + 1 mm. At least 3 mm.
+/// Distance a [m] of a crossing's via points from the joint centre along
+/// the bone, for a tendon at (x, ·, z) crossing a joint whose flexion
+/// coordinate spans `flex` (and, at a universal joint, whose second
+/// coordinate spans `lateral`). Bending towards the tendon's side by q
+/// turns the distal via point towards the proximal one; they would pass
+/// each other (the tendon then lengthening as the joint bends on) at
+/// q = 2 atan(a/|x|): so a ≥ |x| tan((q_t + 10°)/2), q_t the range's
+/// extreme on that side. (Bending away wraps the tendon over the cylinder,
+/// its side held by the cylinder's side hint however far it turns.) At a
+/// universal joint the second rotation towards the tendon's side (up to φ)
+/// carries the distal via point proximally by up to |z| sin φ: a also
+/// exceeds 1.2 |z| tan(φ/2). At least 1.2 |x|, so that the tendon meets
+/// the cylinder soon after the joint leaves its straight position.
 fn via_distance(x: Real, z: Real, flex: [Real; 2], lateral: Option<[Real; 2]>) -> Real {
-    let q_m = if x > 0.0 { flex[1] } else { -flex[0] }.max(0.0);
-    let bend = x.abs() * (0.5 * (q_m + 10f64.to_radians())).tan();
+    let toward = if x > 0.0 { flex[1] } else { -flex[0] };
+    let bend = x.abs() * (0.5 * (toward.max(0.0) + 10f64.to_radians())).tan();
     let turn = lateral.map_or(0.0, |r| {
-        let phi = r[0].abs().max(r[1].abs());
-        1.2 * z.abs() * phi.tan() + 0.001
+        // radial (positive) rotation brings a radial tendon's ends together
+        let phi = if z > 0.0 { r[1].abs() } else { r[0].abs() };
+        1.2 * z.abs() * (0.5 * phi).tan()
     });
-    bend.max(turn).max(0.003)
+    bend.max(turn).max(1.2 * x.abs())
 }
 
 /// Half length of the crossings' cylinders [m]: wider than any tendon's
@@ -234,52 +240,52 @@ pub fn muscle_passive() -> MusclePassive {
 /// written by `cargo run --release --example design_hand_paths`; a
 /// crossing not listed keeps its initial offsets of [`designs`].
 pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
-    ("FDS2", "wrist", 12.0982, 4.0844),
-    ("FDS2", "mcp2", 9.1604, -0.2256),
+    ("FDS2", "wrist", 11.5348, 4.3263),
+    ("FDS2", "mcp2", 9.1451, -0.2256),
     ("FDS2", "pip2", 4.9145, 0.0000),
-    ("FDP2", "wrist", 10.5306, 4.1743),
-    ("FDP2", "mcp2", 8.1893, 0.6462),
+    ("FDP2", "wrist", 10.0402, 4.3849),
+    ("FDP2", "mcp2", 8.1757, 0.6462),
     ("FDP2", "pip2", 5.4120, 0.0000),
-    ("FDP2", "dip2", 3.3773, 0.0000),
-    ("EDC2", "wrist", -14.2789, 2.6865),
-    ("EDC2", "mcp2", -8.3322, 0.1955),
+    ("FDP2", "dip2", 3.2062, 0.0000),
+    ("EDC2", "wrist", -13.6139, 2.9719),
+    ("EDC2", "mcp2", -7.9900, 0.1955),
     ("EDC2", "pip2", -3.1003, 0.0000),
     ("EDC2", "dip2", -2.1425, 0.0000),
-    ("EIP", "wrist", -10.2868, 1.5074),
-    ("EIP", "mcp2", -7.4834, -1.1717),
+    ("EIP", "wrist", -9.8077, 1.7130),
+    ("EIP", "mcp2", -7.1760, -1.1717),
     ("EIP", "pip2", -2.7042, 0.0000),
     ("EIP", "dip2", -1.8688, 0.0000),
-    ("LU2", "mcp2", 6.4880, 4.5858),
+    ("LU2", "mcp2", 6.4772, 4.5858),
     ("LU2", "pip2", -1.2557, 4.0000),
     ("LU2", "dip2", -0.8678, 0.0000),
-    ("RI2", "mcp2", 2.4548, 6.3655),
-    ("UI2", "mcp2", 5.3666, -5.8934),
+    ("RI2", "mcp2", 2.4752, 6.3655),
+    ("UI2", "mcp2", 5.3577, -5.8934),
     ("UI2", "pip2", -2.4434, -4.0000),
     ("UI2", "dip2", -1.6885, 0.0000),
-    ("ECRL", "wrist", -8.9249, 18.3481),
-    ("ECRB", "wrist", -12.0701, 10.1466),
-    ("ECU", "wrist", -2.3838, -22.1364),
-    ("FCR", "wrist", 13.1206, 8.7076),
-    ("FCU", "wrist", 13.5156, -18.0666),
-    ("PL", "wrist", 19.1895, 6.9010),
+    ("ECRL", "wrist", -8.9968, 18.3173),
+    ("ECRB", "wrist", -11.5080, 10.3879),
+    ("ECU", "wrist", -3.5090, -22.6194),
+    ("FCR", "wrist", 12.5096, 8.9699),
+    ("FCU", "wrist", 12.8861, -17.7964),
+    ("PL", "wrist", 18.2958, 7.2847),
 ];
 
 /// Hill parameters (muscle, F₀ [N], l₀ᴹ [m], lₛᵀ [m], α₀ [rad]) with the
 /// lengths scaled to digitus' paths, written by the same example.
 pub const HILL: &[(&str, Real, Real, Real, Real)] = &[
-    ("FDS2", 162.5000, 0.088767, 0.294625, 0.104720), // ARMS FDSI x 1.0631
-    ("FDP2", 197.3000, 0.067302, 0.275169, 0.122173), // ARMS FDPI x 0.8986
-    ("EDC2", 48.8000, 0.068390, 0.340564, 0.052360),  // ARMS EDCI x 0.9770
-    ("EIP", 47.3000, 0.058745, 0.190598, 0.104720),   // ARMS EIP x 0.9974
-    ("LU2", 5.5900, 0.092367, 0.001607, 0.020944),    // ARMS LUMI x 1.3585
+    ("FDS2", 162.5000, 0.088780, 0.294670, 0.104720), // ARMS FDSI x 1.0632
+    ("FDP2", 197.3000, 0.067324, 0.275259, 0.122173), // ARMS FDPI x 0.8989
+    ("EDC2", 48.8000, 0.068409, 0.340658, 0.052360),  // ARMS EDCI x 0.9773
+    ("EIP", 47.3000, 0.058768, 0.190671, 0.104720),   // ARMS EIP x 0.9978
+    ("LU2", 5.5900, 0.092092, 0.001602, 0.020944),    // ARMS LUMI x 1.3545
     ("RI2", 76.2100, 0.021111, 0.031005, 0.160570),   // ARMS 1stDI_MC1+1stDI_MC2 x 0.8203
-    ("UI2", 38.1000, 0.067657, 0.043838, 0.109956),   // ARMS 1stPI x 2.2051
-    ("ECRL", 337.3000, 0.083604, 0.251843, 0.000000), // ARMS ECRL x 1.0321
-    ("ECRB", 252.5000, 0.059684, 0.226801, 0.157080), // ARMS ECRB x 1.0202
-    ("ECU", 192.9000, 0.059244, 0.217642, 0.069813),  // ARMS ECU x 0.9525
-    ("FCR", 407.9000, 0.060987, 0.236955, 0.052360),  // ARMS FCR x 0.9711
-    ("FCU", 479.8000, 0.047630, 0.247976, 0.209440),  // ARMS FCU x 0.9358
-    ("PL", 101.0000, 0.057114, 0.241170, 0.069813),   // ARMS PL x 0.8952
+    ("UI2", 38.1000, 0.067619, 0.043814, 0.109956),   // ARMS 1stPI x 2.2039
+    ("ECRL", 337.3000, 0.083566, 0.251730, 0.000000), // ARMS ECRL x 1.0317
+    ("ECRB", 252.5000, 0.059878, 0.227537, 0.157080), // ARMS ECRB x 1.0236
+    ("ECU", 192.9000, 0.059133, 0.217232, 0.069813),  // ARMS ECU x 0.9507
+    ("FCR", 407.9000, 0.061047, 0.237187, 0.052360),  // ARMS FCR x 0.9721
+    ("FCU", 479.8000, 0.048943, 0.254812, 0.209440),  // ARMS FCU x 0.9616
+    ("PL", 101.0000, 0.058739, 0.248028, 0.069813),   // ARMS PL x 0.9207
 ];
 
 fn crossing(muscle: &str, joint: &'static str, flex_mm: Real, lateral_mm: Real) -> Crossing {

@@ -28,7 +28,7 @@ mod scale;
 pub use error::ModelError;
 pub use mechanism::{
     Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointExponential, JointSpringDamper,
-    Mechanism, MechanismKind, MusclePassive, STANDARD_GRAVITY, SegmentFrame,
+    Mechanism, MechanismKind, MusclePassive, STANDARD_GRAVITY, SegmentFrame, Wrapping,
 };
 pub use model::{CompiledModel, Model, MuscleGeometry};
 pub use scale::{Subject, scale_model};

@@ -2,8 +2,9 @@
 //!
 //! Each mechanism has a name, an on/off switch and named parameters. The
 //! skeleton alone is pure rigid-body mechanics; mechanisms add gravity,
-//! passive joint torques and kinematic couplings. Later issues add muscles'
-//! passive forces, tendon compliance and the rest of the mechanism library.
+//! passive joint torques, kinematic couplings, muscles' passive forces and
+//! the switch between wrapped and via-point-only muscle paths. Later issues
+//! add tendon compliance and the rest of the mechanism library.
 
 use digitus_body::CouplerSpec;
 use digitus_math::function::Function;
@@ -182,6 +183,18 @@ pub struct MusclePassive {
     pub reference: Vec<(String, Real)>,
 }
 
+/// Whether muscle paths wrap over their obstacles: seed 003's WRAP versus
+/// VIA switch (Engelhardt et al. 2020: the AnyBody detailed hand runs its
+/// muscles over wrapping obstacles, WRAP, or over via points only, VIA).
+/// Enabled (the default), the muscles wrap over their obstacles; disabled,
+/// the listed muscles' paths keep only their points (the obstacles are
+/// left out), seed 003's VIA configuration.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Wrapping {
+    /// The muscles the switch applies to; empty: every muscle.
+    pub muscles: Vec<String>,
+}
+
 /// What a mechanism does.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MechanismKind {
@@ -199,6 +212,9 @@ pub enum MechanismKind {
     JointExponential(Vec<JointExponential>),
     /// Passive muscle forces through their moment arms (tenodesis).
     MusclePassive(MusclePassive),
+    /// Muscle paths over their obstacles (enabled) or over their points
+    /// only (disabled): seed 003's WRAP versus VIA.
+    Wrapping(Wrapping),
 }
 
 impl MechanismKind {
@@ -212,6 +228,7 @@ impl MechanismKind {
             MechanismKind::Bushing(_) => "bushing",
             MechanismKind::JointExponential(_) => "joint_exponential",
             MechanismKind::MusclePassive(_) => "muscle_passive",
+            MechanismKind::Wrapping(_) => "wrapping",
         }
     }
 }

@@ -124,16 +124,28 @@ impl Model {
                         passive.add_exponential(&skeleton, j).map_err(error)?;
                     }
                 }
-                MechanismKind::CoordinateCoupling(_) | MechanismKind::MusclePassive(_) => {}
+                MechanismKind::CoordinateCoupling(_)
+                | MechanismKind::MusclePassive(_)
+                | MechanismKind::Wrapping(_) => {}
             }
         }
-        let muscles = compile_muscles(&skeleton, &self.obstacles, &self.muscles).map_err(|e| {
-            ModelError::Muscle {
-                location: Location::default(),
-                element: (e.obstacle, e.index),
-                message: e.message,
+        let mut muscles =
+            compile_muscles(&skeleton, &self.obstacles, &self.muscles).map_err(|e| {
+                ModelError::Muscle {
+                    location: Location::default(),
+                    element: (e.obstacle, e.index),
+                    message: e.message,
+                }
+            })?;
+        // a disabled `wrapping` mechanism leaves its muscles' wraps out
+        // (seed 003's VIA configuration); they are compiled, and so
+        // checked, all the same: a model that compiles with it off also
+        // compiles with it on
+        for mu in &mut muscles {
+            if self.wraps_left_out(&mu.name) {
+                mu.path.obstacles.clear();
             }
-        })?;
+        }
         let mut compiled = CompiledModel {
             skeleton,
             gravity,
@@ -151,6 +163,18 @@ impl Model {
             }
         }
         Ok(compiled)
+    }
+
+    /// True if muscle `name` is compiled without its wraps: a disabled
+    /// `wrapping` mechanism lists it or lists no muscle (then it applies to
+    /// all). Its path then runs straight through its points.
+    pub fn wraps_left_out(&self, name: &str) -> bool {
+        self.mechanisms.iter().any(|m| match &m.kind {
+            MechanismKind::Wrapping(w) => {
+                !m.enabled && (w.muscles.is_empty() || w.muscles.iter().any(|x| x == name))
+            }
+            _ => false,
+        })
     }
 
     /// Names unique, parameters finite and physical, references resolvable
@@ -292,6 +316,18 @@ impl Model {
                             return Err(mechanism_error(
                                 &m.name,
                                 format!("reference value of '{c}' must be finite"),
+                            ));
+                        }
+                    }
+                }
+                MechanismKind::Wrapping(w) => {
+                    for name in &w.muscles {
+                        if !self.muscles.iter().any(|x| &x.name == name) {
+                            let known: Vec<&str> =
+                                self.muscles.iter().map(|x| x.name.as_str()).collect();
+                            return Err(mechanism_error(
+                                &m.name,
+                                format!("unknown muscle '{name}'{}", suggestion(name, &known)),
                             ));
                         }
                     }

@@ -14,7 +14,8 @@
 //!   springs (`SpringGeneralizedForce`), coordinate limits
 //!   (`CoordinateLimitForce`, degrees for rotations), bushings
 //!   (`FunctionBasedBushingForce`), gravity, muscles (`GeometryPath` with
-//!   path points and wraps, Hill models with all their parameters),
+//!   path points and wraps, none for the muscles a switched-off `wrapping`
+//!   mechanism unwraps, Hill models with all their parameters),
 //!   obstacles (`WrapObject`s), landmarks (`Marker`s).
 //! * Mechanism names travel as `ObjectGroup`s of the ForceSet and the
 //!   ConstraintSet; switched-off mechanisms are written with
@@ -952,7 +953,11 @@ impl<'a> Exporter<'a> {
                     }
                     continue;
                 }
-                MechanismKind::Gravity(_) | MechanismKind::CoordinateCoupling(_) => continue,
+                // the paths are written as the switch sets them (a disabled
+                // one's muscles without PathWraps): exact, nothing to write
+                MechanismKind::Gravity(_)
+                | MechanismKind::CoordinateCoupling(_)
+                | MechanismKind::Wrapping(_) => continue,
             }
             groups.push((mech.name.clone(), members));
         }
@@ -1104,7 +1109,14 @@ impl<'a> Exporter<'a> {
         self.w.open("PathWrapSet", None);
         self.w.open("objects", None);
         let mut names = Names::default();
-        for (obstacle, after) in &mu.wraps {
+        // a disabled `wrapping` mechanism compiles the muscle without its
+        // wraps: so is it written
+        let wraps: &[(String, usize)] = if self.m.wraps_left_out(&mu.name) {
+            &[]
+        } else {
+            &mu.wraps
+        };
+        for (obstacle, after) in wraps {
             let ring = self
                 .m
                 .obstacles

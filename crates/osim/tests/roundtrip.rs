@@ -143,7 +143,9 @@ fn rel(a: &MassProperties, b: &MassProperties) -> Real {
         .max((a.inertia - b.inertia).norm() / iscale)
 }
 
-/// Same coordinates, masses, gravity and mechanisms (by name).
+/// Same coordinates, masses, gravity and mechanisms (by name); a
+/// `wrapping` mechanism is not written but its paths are: the muscles a
+/// switched-off one lists (all if it lists none) come back without wraps.
 fn assert_same_structure(m: &Model, back: &Model) {
     for c in &m.skeleton.coordinates {
         let d = back
@@ -183,7 +185,7 @@ fn assert_same_structure(m: &Model, back: &Model) {
     for mech in &m.mechanisms {
         let other = back.mechanism(&mech.name);
         match &mech.kind {
-            MechanismKind::Gravity(_) => {}
+            MechanismKind::Gravity(_) | MechanismKind::Wrapping(_) => {}
             kind => {
                 let other = other.unwrap_or_else(|| panic!("mechanism {} lost", mech.name));
                 assert_eq!(other.enabled, mech.enabled, "mechanism {}", mech.name);
@@ -232,8 +234,19 @@ fn assert_same_structure(m: &Model, back: &Model) {
             .unwrap_or_else(|| panic!("muscle {} lost", mu.name));
         assert_eq!(mu.hill, other.hill, "muscle {}: Hill model", mu.name);
         assert_eq!(mu.points, other.points, "muscle {}: points", mu.name);
-        assert_eq!(mu.wraps, other.wraps, "muscle {}: wraps", mu.name);
+        let unwrapped = m.mechanisms.iter().any(|k| match &k.kind {
+            MechanismKind::Wrapping(w) => {
+                !k.enabled && (w.muscles.is_empty() || w.muscles.contains(&mu.name))
+            }
+            _ => false,
+        });
+        if unwrapped {
+            assert!(other.wraps.is_empty(), "muscle {}: wraps", mu.name);
+        } else {
+            assert_eq!(mu.wraps, other.wraps, "muscle {}: wraps", mu.name);
+        }
     }
+    assert!(back.mechanism("wrapping").is_none());
 }
 
 fn frame_diff(a: &Iso3, b: &Iso3) -> Real {
@@ -281,6 +294,70 @@ fn default_hand_round_trips() {
         export(&back).unwrap().xml,
         "export of the re-import is stable"
     );
+}
+
+/// The default hand with its muscles over their via points only (the
+/// `wrapping` mechanism off, seed 003's VIA): exported without PathWraps,
+/// re-imported with the same lengths and moment arms, none of them
+/// wrapping; with only EDC2 listed, the others keep their wraps.
+#[test]
+fn default_hand_without_wrapping_round_trips() {
+    let mut m = hand::default_hand();
+    m.muscles.retain(|mu| mu.origin_on.is_none());
+    m.set_enabled("muscle_passive", true).unwrap();
+    for k in &mut m.mechanisms {
+        if let MechanismKind::MusclePassive(mp) = &mut k.kind {
+            k.name = "osim_muscle_passive".into();
+            mp.reference.clear();
+        }
+    }
+    m.set_enabled("wrapping", false).unwrap();
+    let e = export(&m).unwrap_or_else(|err| panic!("export: {err}"));
+    assert!(e.report.iter().all(|r| !r.mechanics), "{:?}", e.report);
+    assert!(!e.xml.contains("<PathWrap "), "no PathWrap written");
+    // the obstacles themselves are still written
+    assert!(e.xml.contains("<WrapCylinder "));
+    let (_, back) = round_trip(&m);
+    assert!(back.muscles.iter().all(|mu| mu.wraps.is_empty()));
+    assert_same_structure(&m, &back);
+    let (a, b) = (m.compile().unwrap(), back.compile().unwrap());
+    let d = compare(&a, &b, 100, 0x05e1_0003);
+    check(&d);
+    assert_eq!(d.failed, 0);
+    assert_eq!(d.evaluated, 100 * m.muscles.len());
+    assert_eq!(d.contacts, 0, "{d:?}");
+    // the original with wrapping on differs: the switch is exported
+    let on = hand::default_hand().compile().unwrap();
+    let q = {
+        let mut q = vec![0.0; on.skeleton.n_coordinates()];
+        q[on.coordinate("mcp2_flex").unwrap().index()] = 60f64.to_radians();
+        q
+    };
+    let (pa, pb) = (
+        on.skeleton.poses(&q).unwrap(),
+        b.skeleton.poses(&to_b(&on, &b, &q)).unwrap(),
+    );
+    let edc = |c: &CompiledModel| c.muscle("EDC2").unwrap();
+    let l_on = on.muscle_geometry(&pa, edc(&on)).unwrap().length;
+    let l_back = b.muscle_geometry(&pb, edc(&b)).unwrap().length;
+    assert!(l_on - l_back > 1e-4, "{l_on} vs {l_back}");
+
+    // a partial list: only EDC2 loses its PathWraps
+    for k in &mut m.mechanisms {
+        if let MechanismKind::Wrapping(w) = &mut k.kind {
+            w.muscles = vec!["EDC2".into()];
+        }
+    }
+    let (report, back) = round_trip(&m);
+    assert!(report.iter().all(|r| !r.mechanics), "{report:?}");
+    for mu in &back.muscles {
+        assert_eq!(mu.wraps.is_empty(), mu.name == "EDC2", "{}", mu.name);
+    }
+    assert_same_structure(&m, &back);
+    let (a, b) = (m.compile().unwrap(), back.compile().unwrap());
+    let d = compare(&a, &b, 100, 0x05e1_0004);
+    check(&d);
+    assert!(d.contacts > 0, "{d:?}");
 }
 
 #[test]
