@@ -30,29 +30,70 @@ use std::path::PathBuf;
 
 type Error = Box<dyn std::error::Error>;
 
-/// digitus coordinate → ARMS coordinate and the sign into digitus' convention.
-const ARMS_COORDS: [(&str, &str, Real); 6] = [
-    ("wrist_flex", "flexion", 1.0),
-    ("wrist_dev", "deviation", -1.0),
-    ("mcp2_flex", "2mcp_flexion", 1.0),
-    ("mcp2_abd", "2mcp_abduction", 1.0),
-    ("pip2_flex", "2pm_flexion", 1.0),
-    ("dip2_flex", "2md_flexion", 1.0),
-];
+/// digitus coordinate → ARMS coordinate and the sign into digitus'
+/// convention; the MCP abduction signs of fingers 3-5 come from `abd_sign`.
+fn arms_coordinate(ours: &str, abd_sign: &[Real; 6]) -> Option<(String, Real)> {
+    let digit = |s: &str| {
+        s.chars()
+            .find(|c| c.is_ascii_digit())
+            .and_then(|c| c.to_digit(10))
+    };
+    Some(match ours {
+        "wrist_flex" => ("flexion".into(), 1.0),
+        "wrist_dev" => ("deviation".into(), -1.0),
+        o if o.starts_with("mcp") && o.ends_with("_flex") => {
+            (format!("{}mcp_flexion", digit(o)?), 1.0)
+        }
+        o if o.starts_with("mcp") && o.ends_with("_abd") => {
+            let n = digit(o)?;
+            (format!("{n}mcp_abduction"), abd_sign[n as usize])
+        }
+        o if o.starts_with("pip") => (format!("{}pm_flexion", digit(o)?), 1.0),
+        o if o.starts_with("dip") => (format!("{}md_flexion", digit(o)?), 1.0),
+        _ => return None,
+    })
+}
 
 /// A joint's flexion coordinate and, for universal joints, the lateral one.
-fn coordinates(joint: &str) -> (&'static str, Option<&'static str>) {
+fn coordinates(joint: &str) -> (String, Option<String>) {
     match joint {
-        "wrist" => ("wrist_flex", Some("wrist_dev")),
-        "mcp2" => ("mcp2_flex", Some("mcp2_abd")),
-        "pip2" => ("pip2_flex", None),
-        _ => ("dip2_flex", None),
+        "wrist" => ("wrist_flex".into(), Some("wrist_dev".into())),
+        j if j.starts_with("mcp") => (format!("{j}_flex"), Some(format!("{j}_abd"))),
+        j => (format!("{j}_flex"), None),
+    }
+}
+
+/// The response of a crossing's lateral moment arm to its radial offset:
+/// +1 where the second coordinate is radial-positive (wrist, MCP 2-3),
+/// −1 where it is ulnar-positive (MCP 4-5).
+fn lateral_response(joint: &str) -> Real {
+    if joint == "mcp4" || joint == "mcp5" {
+        -1.0
+    } else {
+        1.0
     }
 }
 
 /// The table's muscle keys of the extensor-mechanism muscles.
 const NETWORK: [(&str, &str); 4] = [("EDC2", "EC"), ("EIP", "EI"), ("LU2", "LU"), ("UI2", "UI")];
 const NETWORK_JOINTS: [(&str, &str); 2] = [("pip2", "pip_flex"), ("dip2", "dip_flex")];
+
+/// Fingers 3-5 by analogy: (muscle, its share from the index's network:
+/// 0 EDC, 2 LU, 3 the interossei) per finger, with the finger's joints.
+const ANALOGUES: [(&str, usize, &str, &str); 12] = [
+    ("EDC3", 0, "pip3", "dip3"),
+    ("LU3", 2, "pip3", "dip3"),
+    ("RI3", 3, "pip3", "dip3"),
+    ("UI3", 3, "pip3", "dip3"),
+    ("EDC4", 0, "pip4", "dip4"),
+    ("LU4", 2, "pip4", "dip4"),
+    ("RI4", 3, "pip4", "dip4"),
+    ("UI4", 3, "pip4", "dip4"),
+    ("EDC5", 0, "pip5", "dip5"),
+    ("EDM", 0, "pip5", "dip5"),
+    ("LU5", 2, "pip5", "dip5"),
+    ("RI5", 3, "pip5", "dip5"),
+];
 
 /// Mean moment arm [mm] of the model's muscles `names` (their mean) about
 /// `coord`.
@@ -112,18 +153,30 @@ fn main() -> Result<(), Error> {
     .compile()?;
     let mut designs: Vec<MuscleDesign> = designs();
     // the prior: ARMS's mean moment arms at every crossing
-    let arms_coord = |ours: &str| ARMS_COORDS.iter().find(|c| c.0 == ours).copied();
+    // ARMS's MCP abduction signs: the muscle that abducts each finger to
+    // digitus' positive side (radial for 2-3, ulnar for 4-5) must get a
+    // positive moment arm
+    let mut abd_sign = [1.0; 6];
+    for (n, muscle) in [(3, "2ndDI"), (4, "4thDI"), (5, "ADM")] {
+        let a = arm(&arms_model, &[muscle], &format!("{n}mcp_abduction"))?;
+        abd_sign[n] = a.signum();
+        eprintln!(
+            "ARMS {n}mcp_abduction: {muscle} {a:.2} mm, sign {}",
+            abd_sign[n]
+        );
+    }
+    let arms_coord = |ours: &str| arms_coordinate(ours, &abd_sign);
     let mut targets: Vec<Vec<(Real, Option<Real>, &str)>> = Vec::new();
     for d in &designs {
         let mut row = Vec::new();
         for c in &d.crossings {
             let (flex, lateral) = coordinates(c.joint);
-            let (_, af, sf) = arms_coord(flex).ok_or("coordinate")?;
-            let tf = sf * arm(&arms_model, d.arms, af)?;
+            let (af, sf) = arms_coord(&flex).ok_or("coordinate")?;
+            let tf = sf * arm(&arms_model, d.arms, &af)?;
             let tl = match lateral {
                 Some(l) => {
-                    let (_, al, sl) = arms_coord(l).ok_or("coordinate")?;
-                    Some(sl * arm(&arms_model, d.arms, al)?)
+                    let (al, sl) = arms_coord(&l).ok_or("coordinate")?;
+                    Some(sl * arm(&arms_model, d.arms, &al)?)
                 }
                 None => None,
             };
@@ -169,6 +222,33 @@ fn main() -> Result<(), Error> {
             targets[i][k].2 = "An 1983 (network fit)";
         }
     }
+    // fingers 3-5: the index network's shares, its apparatus moment arms
+    // scaled by the finger's proximal-phalanx radius over the index's
+    let template = digitus_model::hand::skeleton();
+    let radius = |segment: &str| -> Result<Real, Error> {
+        let s = template
+            .skeleton
+            .segments
+            .iter()
+            .find(|s| s.name == segment)
+            .ok_or("segment")?;
+        match s.mass {
+            digitus_body::MassSpec::Frustum {
+                proximal_radius, ..
+            } => Ok(proximal_radius),
+            _ => Err("a finger phalanx is a frustum".into()),
+        }
+    };
+    for (name, share, pip, dip) in &ANALOGUES {
+        let n = &pip[3..];
+        let ratio = radius(&format!("proximal{n}"))? / radius("proximal2")?;
+        let i = index(name)?;
+        for (j, joint) in [pip, dip].iter().enumerate() {
+            let k = crossing_index(&designs[i], joint)?;
+            targets[i][k].0 = alpha[*share] * e[j] * ratio;
+            targets[i][k].2 = "index network x breadth ratio";
+        }
+    }
     let ui = index("UI2")?;
     let ui_mcp = crossing_index(&designs[ui], "mcp2")?;
     let ui_prior = targets[ui][ui_mcp].0;
@@ -185,7 +265,7 @@ fn main() -> Result<(), Error> {
             for (k, c) in d.crossings.iter_mut().enumerate() {
                 let (flex, lateral) = coordinates(c.joint);
                 let (tf, tl, _) = targets[i][k];
-                let got = arm(&model, &[d.name], flex)?;
+                let got = arm(&model, &[d.name], &flex)?;
                 if (got - tf).abs() > worst {
                     worst = (got - tf).abs();
                     worst_at = format!("{} {} flexion", d.name, c.joint);
@@ -196,14 +276,15 @@ fn main() -> Result<(), Error> {
                     c.flex_mm = tf;
                 }
                 if let (Some(l), Some(tl)) = (lateral, tl) {
-                    let got = arm(&model, &[d.name], l)?;
+                    let got = arm(&model, &[d.name], &l)?;
                     if (got - tl).abs() > worst {
                         worst = (got - tl).abs();
                         worst_at = format!("{} {} lateral", d.name, c.joint);
                     }
                     // damped: near a universal joint's range ends the
                     // response to the lateral offset is weaker
-                    c.lateral_mm = (c.lateral_mm + 0.8 * (tl - got)).clamp(-40.0, 40.0);
+                    c.lateral_mm = (c.lateral_mm + 0.8 * lateral_response(c.joint) * (tl - got))
+                        .clamp(-40.0, 40.0);
                 }
             }
         }

@@ -262,6 +262,69 @@ pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
     ("UI2", "mcp2", 5.3577, -5.8934),
     ("UI2", "pip2", -2.4434, -4.0000),
     ("UI2", "dip2", -1.6885, 0.0000),
+    ("FDS3", "wrist", 11.9756, 2.7486),
+    ("FDS3", "mcp3", 8.9408, 0.2177),
+    ("FDS3", "pip3", 6.6059, 0.0000),
+    ("FDP3", "wrist", 10.1409, 0.3906),
+    ("FDP3", "mcp3", 7.7808, 0.1721),
+    ("FDP3", "pip3", 6.0974, 0.0000),
+    ("FDP3", "dip3", 4.2741, 0.0000),
+    ("EDC3", "wrist", -13.5649, -1.7599),
+    ("EDC3", "mcp3", -5.8445, -0.7092),
+    ("EDC3", "pip3", -3.1475, 0.0000),
+    ("EDC3", "dip3", -2.1752, 0.0000),
+    ("LU3", "mcp3", 6.2692, 5.6864),
+    ("LU3", "pip3", -1.2748, 4.0000),
+    ("LU3", "dip3", -0.8810, 0.0000),
+    ("RI3", "mcp3", 1.3539, 7.0805),
+    ("RI3", "pip3", -2.4806, 4.0000),
+    ("RI3", "dip3", -1.7143, 0.0000),
+    ("UI3", "mcp3", 1.2488, -6.1956),
+    ("UI3", "pip3", -2.4806, -4.0000),
+    ("UI3", "dip3", -1.7143, 0.0000),
+    ("FDS4", "wrist", 12.1108, -2.8949),
+    ("FDS4", "mcp4", 8.4284, -0.0967),
+    ("FDS4", "pip4", 3.1747, 0.0000),
+    ("FDP4", "wrist", 10.4182, -1.6976),
+    ("FDP4", "mcp4", 7.8231, -0.6817),
+    ("FDP4", "pip4", 4.4794, 0.0000),
+    ("FDP4", "dip4", 3.0455, 0.0000),
+    ("EDC4", "wrist", -12.5649, -9.2047),
+    ("EDC4", "mcp4", -4.3230, 1.3938),
+    ("EDC4", "pip4", -2.9429, 0.0000),
+    ("EDC4", "dip4", -2.0338, 0.0000),
+    ("LU4", "mcp4", 7.6019, 3.9353),
+    ("LU4", "pip4", -1.1920, 4.0000),
+    ("LU4", "dip4", -0.8237, 0.0000),
+    ("RI4", "mcp4", 3.0898, 6.1161),
+    ("RI4", "pip4", -2.3193, 4.0000),
+    ("RI4", "dip4", -1.6028, 0.0000),
+    ("UI4", "mcp4", 1.8588, -5.6585),
+    ("UI4", "pip4", -2.3193, -4.0000),
+    ("UI4", "dip4", -1.6028, 0.0000),
+    ("FDS5", "wrist", 12.3049, -4.2926),
+    ("FDS5", "mcp5", 6.8744, -1.6617),
+    ("FDS5", "pip5", 4.9682, 0.0000),
+    ("FDP5", "wrist", 10.7079, -3.1797),
+    ("FDP5", "mcp5", 5.4173, -1.4290),
+    ("FDP5", "pip5", 4.9130, 0.0000),
+    ("FDP5", "dip5", 3.5811, 0.0000),
+    ("EDC5", "wrist", -9.6519, -10.7436),
+    ("EDC5", "mcp5", -5.6751, 0.9532),
+    ("EDC5", "pip5", -2.5967, 0.0000),
+    ("EDC5", "dip5", -1.7945, 0.0000),
+    ("LU5", "mcp5", 6.2822, 3.7938),
+    ("LU5", "pip5", -1.0517, 4.0000),
+    ("LU5", "dip5", -0.7268, 0.0000),
+    ("RI5", "mcp5", 1.7542, 6.1299),
+    ("RI5", "pip5", -2.0465, 4.0000),
+    ("RI5", "dip5", -1.4143, 0.0000),
+    ("UI5", "mcp5", 5.1103, -4.5057),
+    ("EDM", "wrist", -6.6055, -12.0012),
+    ("EDM", "mcp5", -5.5318, -0.1384),
+    ("EDM", "pip5", -2.5967, 0.0000),
+    ("EDM", "dip5", -1.7945, 0.0000),
+    ("FDM", "mcp5", 5.1103, -4.5057),
     ("ECRL", "wrist", -8.9968, 18.3173),
     ("ECRB", "wrist", -11.5080, 10.3879),
     ("ECU", "wrist", -3.5090, -22.6194),
@@ -280,6 +343,26 @@ pub const HILL: &[(&str, Real, Real, Real, Real)] = &[
     ("LU2", 5.5900, 0.092092, 0.001602, 0.020944),    // ARMS LUMI x 1.3545
     ("RI2", 76.2100, 0.021111, 0.031005, 0.160570),   // ARMS 1stDI_MC1+1stDI_MC2 x 0.8203
     ("UI2", 38.1000, 0.067619, 0.043814, 0.109956),   // ARMS 1stPI x 2.2039
+    ("FDS3", 258.8000, 0.080316, 0.309231, 0.122173), // ARMS FDSM x 1.0723
+    ("FDP3", 212.4000, 0.076955, 0.272085, 0.104720), // ARMS FDPM x 0.9216
+    ("EDC3", 94.4000, 0.070987, 0.335681, 0.052360),  // ARMS EDCM x 0.9805
+    ("LU3", 4.0600, 0.099882, 0.003710, 0.027925),    // ARMS LUMM x 1.4664
+    ("RI3", 68.1000, 0.065853, 0.050272, 0.143117),   // ARMS 2ndDI x 2.1378
+    ("UI3", 48.3000, 0.065521, 0.050984, 0.171042),   // ARMS 3rdDI x 2.0693
+    ("FDS4", 171.2000, 0.072572, 0.309068, 0.069813), // ARMS FDSR x 0.9860
+    ("FDP4", 172.9000, 0.073116, 0.267771, 0.122173), // ARMS FDPR x 0.9162
+    ("EDC4", 109.2000, 0.061509, 0.335486, 0.052360), // ARMS EDCR x 0.9826
+    ("LU4", 4.0600, 0.099073, 0.001063, 0.019199),    // ARMS LUMR x 1.4364
+    ("RI4", 33.0000, 0.066958, 0.038873, 0.134390),   // ARMS 2ndPI x 2.0984
+    ("UI4", 46.2300, 0.060117, 0.045570, 0.164061),   // ARMS 4thDI x 1.8986
+    ("FDS5", 75.3000, 0.051434, 0.320722, 0.087266),  // ARMS FDSL x 0.9987
+    ("FDP5", 236.8000, 0.066168, 0.259064, 0.139626), // ARMS FDPL x 0.8834
+    ("EDC5", 39.4000, 0.062325, 0.316180, 0.034907),  // ARMS EDCL x 0.9588
+    ("LU5", 3.0500, 0.083807, 0.000606, 0.012217),    // ARMS LUML x 1.3630
+    ("RI5", 31.0000, 0.054241, 0.032031, 0.143117),   // ARMS 3rdPI x 1.8727
+    ("UI5", 45.2000, 0.061107, 0.009287, 0.068068),   // ARMS ADM x 1.0777
+    ("EDM", 72.4000, 0.063992, 0.313569, 0.052360),   // ARMS EDM x 0.9480
+    ("FDM", 27.4000, 0.054901, 0.007027, 0.062832),   // ARMS FDM x 1.1018
     ("ECRL", 337.3000, 0.083566, 0.251730, 0.000000), // ARMS ECRL x 1.0317
     ("ECRB", 252.5000, 0.059878, 0.227537, 0.157080), // ARMS ECRB x 1.0236
     ("ECU", 192.9000, 0.059133, 0.217232, 0.069813),  // ARMS ECU x 0.9507
@@ -312,6 +395,26 @@ pub const ARMS_HILL: &[(&str, Real, Real, Real, Real)] = &[
     ("1stDI_MC1", 60.7, 0.022370114, 0.0417197, 0.160570291),
     ("1stDI_MC2", 15.51, 0.038904545, 0.022443526, 0.160570291),
     ("1stPI", 38.1, 0.030681818, 0.01988032, 0.109955743),
+    ("FDSM", 258.8, 0.0749, 0.288379277, 0.12217305),
+    ("FDSR", 171.2, 0.0736, 0.313447034, 0.06981317),
+    ("FDSL", 75.3, 0.0515, 0.321134775, 0.08726646),
+    ("FDPM", 212.4, 0.0835, 0.295225965, 0.10471976),
+    ("FDPR", 172.9, 0.0798, 0.292249581, 0.12217305),
+    ("FDPL", 236.8, 0.0749, 0.29325278, 0.13962634),
+    ("EDCM", 94.4, 0.0724, 0.342362993, 0.05235988),
+    ("EDCR", 109.2, 0.0626, 0.341437552, 0.05235988),
+    ("EDCL", 39.4, 0.065, 0.329752755, 0.03490659),
+    ("EDM", 72.4, 0.0675, 0.330756541, 0.05235988),
+    ("LUMM", 4.06, 0.068113636, 0.00253032, 0.027925268),
+    ("LUMR", 4.06, 0.068972727, 0.000740062, 0.019198622),
+    ("LUML", 3.05, 0.061486364, 0.000444845, 0.012217305),
+    ("2ndDI", 68.1, 0.030804545, 0.02351616, 0.143116999),
+    ("3rdDI", 48.3, 0.031663636, 0.024638241, 0.171042267),
+    ("4thDI", 46.23, 0.031663636, 0.024001779, 0.16406095),
+    ("2ndPI", 33.0, 0.031909091, 0.018525196, 0.134390352),
+    ("3rdPI", 31.0, 0.028963636, 0.017104241, 0.143116999),
+    ("ADM", 45.2, 0.0567, 0.008617426, 0.068067841),
+    ("FDM", 27.4, 0.049827273, 0.006377202, 0.062831853),
     ("ECRL", 337.3, 0.081, 0.244, 0.0),
     ("ECRB", 252.5, 0.0585, 0.2223, 0.1570796),
     ("ECU", 192.9, 0.0622, 0.2285, 0.0698132),
@@ -458,6 +561,9 @@ pub fn designs() -> Vec<MuscleDesign> {
             hill: hill("UI2", &["1stPI"]),
         },
     ];
+    for f in &FINGERS {
+        out.extend(finger_muscles(f));
+    }
     let wrist = |name: &'static str,
                  arms: &'static [&'static str],
                  origin: [Real; 3],
@@ -522,5 +628,227 @@ pub fn designs() -> Vec<MuscleDesign> {
             ("carpals", [14.0, -15.0, 0.0]),
         ),
     ]);
+    out
+}
+
+/// The names of one of fingers 3-5 and its muscles (static, so that designs
+/// can name them like the index's), with their ARMS 4.3 counterparts.
+struct Finger {
+    mcp: &'static str,
+    pip: &'static str,
+    dip: &'static str,
+    metacarpal: &'static str,
+    proximal: &'static str,
+    middle: &'static str,
+    distal: &'static str,
+    /// (digitus name, ARMS names) of FDS, FDP, EDC, LU, RI, UI.
+    muscles: [(&'static str, &'static [&'static str]); 6],
+    /// The lumbrical's origin: its host's path length to its insertion [mm].
+    lumbrical_origin_mm: Real,
+    /// Radial offset of the tendons at the wrist, relative to the index's [mm].
+    wrist_shift_mm: Real,
+}
+
+/// Fingers 3-5. The interossei by the side of the finger they act on: the
+/// middle finger's second (RI3) and third (UI3) dorsal interossei, the
+/// ring's second palmar (RI4) and fourth dorsal (UI4) interossei, the
+/// little finger's third palmar interosseous (RI5) and abductor digiti
+/// minimi (UI5).
+const FINGERS: [Finger; 3] = [
+    Finger {
+        mcp: "mcp3",
+        pip: "pip3",
+        dip: "dip3",
+        metacarpal: "metacarpal3",
+        proximal: "proximal3",
+        middle: "middle3",
+        distal: "distal3",
+        muscles: [
+            ("FDS3", &["FDSM"]),
+            ("FDP3", &["FDPM"]),
+            ("EDC3", &["EDCM"]),
+            ("LU3", &["LUMM"]),
+            ("RI3", &["2ndDI"]),
+            ("UI3", &["3rdDI"]),
+        ],
+        lumbrical_origin_mm: 100.0,
+        wrist_shift_mm: -4.0,
+    },
+    Finger {
+        mcp: "mcp4",
+        pip: "pip4",
+        dip: "dip4",
+        metacarpal: "metacarpal4",
+        proximal: "proximal4",
+        middle: "middle4",
+        distal: "distal4",
+        muscles: [
+            ("FDS4", &["FDSR"]),
+            ("FDP4", &["FDPR"]),
+            ("EDC4", &["EDCR"]),
+            ("LU4", &["LUMR"]),
+            ("RI4", &["2ndPI"]),
+            ("UI4", &["4thDI"]),
+        ],
+        lumbrical_origin_mm: 95.0,
+        wrist_shift_mm: -8.0,
+    },
+    Finger {
+        mcp: "mcp5",
+        pip: "pip5",
+        dip: "dip5",
+        metacarpal: "metacarpal5",
+        proximal: "proximal5",
+        middle: "middle5",
+        distal: "distal5",
+        muscles: [
+            ("FDS5", &["FDSL"]),
+            ("FDP5", &["FDPL"]),
+            ("EDC5", &["EDCL"]),
+            ("LU5", &["LUML"]),
+            ("RI5", &["3rdPI"]),
+            ("UI5", &["ADM"]),
+        ],
+        lumbrical_origin_mm: 80.0,
+        wrist_shift_mm: -12.0,
+    },
+];
+
+/// A finger's muscles by analogy with the index: the extrinsic flexors and
+/// extensor from the forearm over the wrist, MCP, PIP (and DIP), the
+/// lumbrical from the FDP tendon, the interossei from the metacarpal shafts
+/// into the lateral bands (the little finger's abductor from the pisiform
+/// to the proximal phalanx), and for the little finger EDM and FDM.
+fn finger_muscles(f: &Finger) -> Vec<MuscleDesign> {
+    let [fds, fdp, edc, lu, ri, ui] = f.muscles;
+    let w = f.wrist_shift_mm;
+    let simple = |(name, arms): (&'static str, &'static [&'static str]),
+                  origin: (&'static str, [Real; 3]),
+                  crossings: Vec<Crossing>,
+                  insertion: (&'static str, [Real; 3])| MuscleDesign {
+        name,
+        arms,
+        origin,
+        origin_on: None,
+        extra: &[],
+        crossings,
+        insertion,
+        hill: hill(name, arms),
+    };
+    let band = |side: Real| -> &'static [(usize, &'static str, [Real; 3])] {
+        // the lateral bands along the side of the proximal phalanx
+        match (f.proximal, side > 0.0) {
+            ("proximal3", true) => &[(0, "proximal3", [0.0, -18.0, 8.0])],
+            ("proximal3", false) => &[(0, "proximal3", [0.0, -18.0, -8.0])],
+            ("proximal4", true) => &[(0, "proximal4", [0.0, -17.0, 8.0])],
+            ("proximal4", false) => &[(0, "proximal4", [0.0, -17.0, -8.0])],
+            (_, true) => &[(0, "proximal5", [0.0, -14.0, 7.0])],
+            (_, false) => &[(0, "proximal5", [0.0, -14.0, -7.0])],
+        }
+    };
+    let mut out = vec![
+        simple(
+            fds,
+            ("forearm", [10.0, 260.0, -20.0 + w]),
+            vec![
+                crossing(fds.0, "wrist", 14.0, w),
+                crossing(fds.0, f.mcp, 11.0, 0.0),
+                crossing(fds.0, f.pip, 7.0, 0.0),
+            ],
+            (f.middle, [5.0, -15.0, 0.0]),
+        ),
+        simple(
+            fdp,
+            ("forearm", [8.0, 200.0, -15.0 + w]),
+            vec![
+                crossing(fdp.0, "wrist", 12.0, w),
+                crossing(fdp.0, f.mcp, 10.0, 0.0),
+                crossing(fdp.0, f.pip, 7.5, 0.0),
+                crossing(fdp.0, f.dip, 4.0, 0.0),
+            ],
+            (f.distal, [3.5, -8.0, 0.0]),
+        ),
+        simple(
+            edc,
+            ("forearm", [-10.0, 260.0, 20.0 + w]),
+            vec![
+                crossing(edc.0, "wrist", -12.0, w),
+                crossing(edc.0, f.mcp, -8.0, 0.0),
+                crossing(edc.0, f.pip, -3.0, 0.0),
+                crossing(edc.0, f.dip, -2.0, 0.0),
+            ],
+            (f.distal, [-3.0, -8.0, 0.0]),
+        ),
+        MuscleDesign {
+            name: lu.0,
+            arms: lu.1,
+            origin: (f.metacarpal, [6.0, -35.0, 3.0]),
+            origin_on: Some((fdp.0, f.lumbrical_origin_mm)),
+            extra: band(1.0),
+            crossings: vec![
+                crossing(lu.0, f.mcp, 8.0, 4.0),
+                crossing(lu.0, f.pip, -1.3, 4.0),
+                crossing(lu.0, f.dip, -0.9, 0.0),
+            ],
+            insertion: (f.distal, [-3.0, -8.0, 0.0]),
+            hill: hill(lu.0, lu.1),
+        },
+        MuscleDesign {
+            name: ri.0,
+            arms: ri.1,
+            origin: (f.metacarpal, [3.0, -20.0, 9.0]),
+            origin_on: None,
+            extra: band(1.0),
+            crossings: vec![
+                crossing(ri.0, f.mcp, 4.0, 5.0),
+                crossing(ri.0, f.pip, -2.0, 4.0),
+                crossing(ri.0, f.dip, -1.3, 0.0),
+            ],
+            insertion: (f.distal, [-3.0, -8.0, 0.0]),
+            hill: hill(ri.0, ri.1),
+        },
+    ];
+    if ui.0 == "UI5" {
+        // the abductor digiti minimi: from the pisiform to the proximal
+        // phalanx's ulnar base
+        out.push(simple(
+            ui,
+            ("carpals", [8.0, -8.0, -25.0]),
+            vec![crossing(ui.0, f.mcp, 4.0, -6.0)],
+            (f.proximal, [1.0, -8.0, -8.0]),
+        ));
+        out.push(simple(
+            ("EDM", &["EDM"]),
+            ("forearm", [-10.0, 260.0, 5.0]),
+            vec![
+                crossing("EDM", "wrist", -10.0, -20.0),
+                crossing("EDM", f.mcp, -8.0, -1.0),
+                crossing("EDM", f.pip, -3.0, 0.0),
+                crossing("EDM", f.dip, -2.0, 0.0),
+            ],
+            (f.distal, [-3.0, -8.0, 0.0]),
+        ));
+        out.push(simple(
+            ("FDM", &["FDM"]),
+            ("carpals", [12.0, -15.0, -20.0]),
+            vec![crossing("FDM", f.mcp, 7.0, -3.0)],
+            (f.proximal, [4.0, -8.0, -5.0]),
+        ));
+    } else {
+        out.push(MuscleDesign {
+            name: ui.0,
+            arms: ui.1,
+            origin: (f.metacarpal, [3.0, -20.0, -9.0]),
+            origin_on: None,
+            extra: band(-1.0),
+            crossings: vec![
+                crossing(ui.0, f.mcp, 4.0, -5.0),
+                crossing(ui.0, f.pip, -2.0, -4.0),
+                crossing(ui.0, f.dip, -1.3, 0.0),
+            ],
+            insertion: (f.distal, [-3.0, -8.0, 0.0]),
+            hill: hill(ui.0, ui.1),
+        });
+    }
     out
 }

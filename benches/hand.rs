@@ -1,0 +1,49 @@
+//! The default hand's muscles (issue 7): every muscle's length and all its
+//! moment arms at one posture (forward kinematics included), with wrapping
+//! and, as the baseline in the same process, via points only (seed 003's
+//! VIA configuration); and the whole moment-arm validation run.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use digitus_model::hand;
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    let wrap_model = hand::default_hand();
+    let mut via_model = wrap_model.clone();
+    via_model
+        .set_enabled("wrapping", false)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut g = c.benchmark_group("hand_muscles_one_posture");
+    for (name, m) in [("wrapping", &wrap_model), ("via_points_only", &via_model)] {
+        let cm = m.compile().unwrap_or_else(|e| panic!("{e}"));
+        let s = &cm.skeleton;
+        let mut q = s.default_q();
+        for (n, v) in [
+            ("wrist_flex", 0.3),
+            ("mcp2_flex", 0.8),
+            ("pip2_flex", 0.6),
+            ("dip2_flex", 0.3),
+        ] {
+            q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
+        }
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
+                for k in 0..cm.muscles.len() {
+                    black_box(
+                        cm.muscle_geometry(&poses, k)
+                            .unwrap_or_else(|e| panic!("{e}")),
+                    );
+                }
+            })
+        });
+    }
+    g.finish();
+    let cm = wrap_model.compile().unwrap_or_else(|e| panic!("{e}"));
+    c.bench_function("validation_run", |b| {
+        b.iter(|| black_box(digitus_validate::validate(&cm).unwrap_or_else(|e| panic!("{e}"))))
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
