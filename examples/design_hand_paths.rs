@@ -41,6 +41,12 @@ fn arms_coordinate(ours: &str, abd_sign: &[Real; 6]) -> Option<(String, Real)> {
     Some(match ours {
         "wrist_flex" => ("flexion".into(), 1.0),
         "wrist_dev" => ("deviation".into(), -1.0),
+        "cmc1_flex" => ("cmc_flexion".into(), abd_sign[0]),
+        "cmc1_abd" => ("cmc_abduction".into(), abd_sign[1]),
+        "mcp1_flex" => ("mp_flexion".into(), abd_sign[2]),
+        "ip1_flex" => ("ip_flexion".into(), 1.0),
+        // ARMS's thumb MCP has no abduction
+        "mcp1_abd" => return None,
         o if o.starts_with("mcp") && o.ends_with("_flex") => {
             (format!("{}mcp_flexion", digit(o)?), 1.0)
         }
@@ -58,7 +64,7 @@ fn arms_coordinate(ours: &str, abd_sign: &[Real; 6]) -> Option<(String, Real)> {
 fn coordinates(joint: &str) -> (String, Option<String>) {
     match joint {
         "wrist" => ("wrist_flex".into(), Some("wrist_dev".into())),
-        j if j.starts_with("mcp") => (format!("{j}_flex"), Some(format!("{j}_abd"))),
+        j if j.starts_with("mcp") || j == "cmc1" => (format!("{j}_flex"), Some(format!("{j}_abd"))),
         j => (format!("{j}_flex"), None),
     }
 }
@@ -165,6 +171,17 @@ fn main() -> Result<(), Error> {
             abd_sign[n]
         );
     }
+    // the thumb's: FPL flexes the CMC and the MCP, APB abducts the CMC
+    // (slots 0-2 of the same array)
+    for (slot, muscle, coord) in [
+        (0, "FPL", "cmc_flexion"),
+        (1, "APB", "cmc_abduction"),
+        (2, "FPL", "mp_flexion"),
+    ] {
+        let a = arm(&arms_model, &[muscle], coord)?;
+        abd_sign[slot] = a.signum();
+        eprintln!("ARMS {coord}: {muscle} {a:.2} mm, sign {}", abd_sign[slot]);
+    }
     let arms_coord = |ours: &str| arms_coordinate(ours, &abd_sign);
     let mut targets: Vec<Vec<(Real, Option<Real>, &str)>> = Vec::new();
     for d in &designs {
@@ -173,11 +190,10 @@ fn main() -> Result<(), Error> {
             let (flex, lateral) = coordinates(c.joint);
             let (af, sf) = arms_coord(&flex).ok_or("coordinate")?;
             let tf = sf * arm(&arms_model, d.arms, &af)?;
-            let tl = match lateral {
-                Some(l) => {
-                    let (al, sl) = arms_coord(&l).ok_or("coordinate")?;
-                    Some(sl * arm(&arms_model, d.arms, &al)?)
-                }
+            // no ARMS counterpart (the thumb's MCP abduction): the design's
+            // own offset stays
+            let tl = match lateral.as_deref().and_then(arms_coord) {
+                Some((al, sl)) => Some(sl * arm(&arms_model, d.arms, &al)?),
                 None => None,
             };
             row.push((tf, tl, "ARMS 4.3"));

@@ -325,6 +325,28 @@ pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
     ("EDM", "pip5", -2.5967, 0.0000),
     ("EDM", "dip5", -1.7945, 0.0000),
     ("FDM", "mcp5", 5.1103, -4.5057),
+    ("FPL", "wrist", 14.5546, 11.0363),
+    ("FPL", "cmc1", 15.6269, -0.0177),
+    ("FPL", "mcp1", 10.0802, 0.0000),
+    ("FPL", "ip1", 6.6153, 0.0000),
+    ("EPL", "wrist", -4.7003, 9.3954),
+    ("EPL", "cmc1", -4.3509, -8.8362),
+    ("EPL", "mcp1", -8.3486, 0.0000),
+    ("EPL", "ip1", -4.4366, 0.0000),
+    ("EPB", "wrist", 2.6268, 22.2224),
+    ("EPB", "cmc1", -12.2634, 2.8884),
+    ("EPB", "mcp1", -8.2672, 0.0000),
+    ("APL", "wrist", 11.4137, 22.2788),
+    ("APL", "cmc1", -1.9343, 6.2237),
+    ("FPB", "cmc1", 8.0553, -1.7197),
+    ("FPB", "mcp1", 4.6116, 3.0000),
+    ("APB", "cmc1", -0.5636, 5.8740),
+    ("APB", "mcp1", -2.3336, 6.0000),
+    ("OP", "cmc1", 3.7586, 1.2192),
+    ("ADPt", "cmc1", 9.5204, -6.9583),
+    ("ADPt", "mcp1", 6.5150, -8.0000),
+    ("ADPo", "cmc1", 8.0887, -4.9619),
+    ("ADPo", "mcp1", 6.6616, -8.0000),
     ("ECRL", "wrist", -8.9968, 18.3173),
     ("ECRB", "wrist", -11.5080, 10.3879),
     ("ECU", "wrist", -3.5090, -22.6194),
@@ -363,6 +385,15 @@ pub const HILL: &[(&str, Real, Real, Real, Real)] = &[
     ("UI5", 45.2000, 0.061107, 0.009287, 0.068068),   // ARMS ADM x 1.0777
     ("EDM", 72.4000, 0.063992, 0.313569, 0.052360),   // ARMS EDM x 0.9480
     ("FDM", 27.4000, 0.054901, 0.007027, 0.062832),   // ARMS FDM x 1.1018
+    ("FPL", 201.0000, 0.067592, 0.241224, 0.122173),  // ARMS FPL x 1.2245
+    ("EPL", 88.3000, 0.041777, 0.178327, 0.104720),   // ARMS EPL x 0.7737
+    ("EPB", 46.0000, 0.070234, 0.120179, 0.122173),   // ARMS EPB x 1.0405
+    ("APL", 116.7000, 0.058739, 0.106686, 0.139626),  // ARMS APL x 0.8238
+    ("FPB", 33.5300, 0.068645, 0.009165, 0.108210),   // ARMS FPB x 1.3486
+    ("APB", 34.5400, 0.038598, 0.018407, 0.080285),   // ARMS APB x 0.7553
+    ("OP", 51.8200, 0.039683, 0.002312, 0.085521),    // ARMS OPP x 0.9102
+    ("ADPt", 59.9440, 0.072128, 0.039988, 0.301942),  // ARMS ADPt x 1.7297
+    ("ADPo", 102.1080, 0.040041, 0.043589, 0.301942), // ARMS ADPo x 1.1515
     ("ECRL", 337.3000, 0.083566, 0.251730, 0.000000), // ARMS ECRL x 1.0317
     ("ECRB", 252.5000, 0.059878, 0.227537, 0.157080), // ARMS ECRB x 1.0236
     ("ECU", 192.9000, 0.059133, 0.217232, 0.069813),  // ARMS ECU x 0.9507
@@ -415,6 +446,15 @@ pub const ARMS_HILL: &[(&str, Real, Real, Real, Real)] = &[
     ("3rdPI", 31.0, 0.028963636, 0.017104241, 0.143116999),
     ("ADM", 45.2, 0.0567, 0.008617426, 0.068067841),
     ("FDM", 27.4, 0.049827273, 0.006377202, 0.062831853),
+    ("FPL", 201.0, 0.0552, 0.197, 0.12217305),
+    ("EPL", 88.3, 0.054, 0.2305, 0.10471976),
+    ("EPB", 46.0, 0.0675, 0.1155, 0.122173),
+    ("APL", 116.7, 0.0713, 0.1295, 0.1396263),
+    ("FPB", 33.53, 0.0509, 0.006795853, 0.10821041),
+    ("APB", 34.54, 0.0511, 0.024369215, 0.08028515),
+    ("OPP", 51.82, 0.0436, 0.002540121, 0.08552113),
+    ("ADPt", 59.944, 0.0417, 0.023118916, 0.30194196),
+    ("ADPo", 102.108, 0.034772727, 0.037853304, 0.30194196),
     ("ECRL", 337.3, 0.081, 0.244, 0.0),
     ("ECRB", 252.5, 0.0585, 0.2223, 0.1570796),
     ("ECU", 192.9, 0.0622, 0.2285, 0.0698132),
@@ -564,6 +604,7 @@ pub fn designs() -> Vec<MuscleDesign> {
     for f in &FINGERS {
         out.extend(finger_muscles(f));
     }
+    out.extend(thumb_muscles());
     let wrist = |name: &'static str,
                  arms: &'static [&'static str],
                  origin: [Real; 3],
@@ -851,4 +892,120 @@ fn finger_muscles(f: &Finger) -> Vec<MuscleDesign> {
         });
     }
     out
+}
+
+/// The thumb's nine: the extrinsics FPL, EPL, EPB and APL from the forearm
+/// over the wrist, the thenar muscles FPB, APB and OP from the trapezium
+/// and flexor retinaculum (the carpals), and the adductor's transverse
+/// (ADPt, from the third metacarpal) and oblique (ADPo, from the capitate)
+/// heads, inserting on the proximal phalanx's ulnar base.
+fn thumb_muscles() -> Vec<MuscleDesign> {
+    let m = |name: &'static str,
+             arms: &'static [&'static str],
+             origin: (&'static str, [Real; 3]),
+             crossings: Vec<Crossing>,
+             insertion: (&'static str, [Real; 3])| MuscleDesign {
+        name,
+        arms,
+        origin,
+        origin_on: None,
+        extra: &[],
+        crossings,
+        insertion,
+        hill: hill(name, arms),
+    };
+    vec![
+        m(
+            "FPL",
+            &["FPL"],
+            ("forearm", [8.0, 180.0, 10.0]),
+            vec![
+                crossing("FPL", "wrist", 12.0, 8.0),
+                crossing("FPL", "cmc1", 10.0, 0.0),
+                crossing("FPL", "mcp1", 9.0, 0.0),
+                crossing("FPL", "ip1", 7.0, 0.0),
+            ],
+            ("distal1", [4.0, -8.0, 0.0]),
+        ),
+        m(
+            "EPL",
+            &["EPL"],
+            ("forearm", [-8.0, 120.0, -5.0]),
+            vec![
+                crossing("EPL", "wrist", -8.0, 10.0),
+                crossing("EPL", "cmc1", -8.0, 5.0),
+                crossing("EPL", "mcp1", -9.0, 0.0),
+                crossing("EPL", "ip1", -4.0, 0.0),
+            ],
+            ("distal1", [-3.0, -8.0, 0.0]),
+        ),
+        m(
+            "EPB",
+            &["EPB"],
+            ("forearm", [-5.0, 100.0, 15.0]),
+            vec![
+                crossing("EPB", "wrist", -5.0, 20.0),
+                crossing("EPB", "cmc1", -12.0, 0.0),
+                crossing("EPB", "mcp1", -9.0, 0.0),
+            ],
+            ("proximal1", [-4.0, -8.0, 0.0]),
+        ),
+        m(
+            "APL",
+            &["APL"],
+            ("forearm", [-5.0, 130.0, 15.0]),
+            vec![
+                crossing("APL", "wrist", -3.0, 22.0),
+                crossing("APL", "cmc1", -12.0, 5.0),
+            ],
+            ("metacarpal1", [-2.0, -8.0, 8.0]),
+        ),
+        m(
+            "FPB",
+            &["FPB"],
+            ("carpals", [12.0, -15.0, 12.0]),
+            vec![
+                crossing("FPB", "cmc1", 20.0, 10.0),
+                crossing("FPB", "mcp1", 8.0, 3.0),
+            ],
+            ("proximal1", [3.0, -8.0, 4.0]),
+        ),
+        m(
+            "APB",
+            &["APB"],
+            ("carpals", [10.0, -12.0, 15.0]),
+            vec![
+                crossing("APB", "cmc1", 15.0, 15.0),
+                crossing("APB", "mcp1", 5.0, 6.0),
+            ],
+            ("proximal1", [1.0, -8.0, 7.0]),
+        ),
+        m(
+            "OP",
+            &["OPP"],
+            ("carpals", [12.0, -15.0, 15.0]),
+            vec![crossing("OP", "cmc1", 15.0, 5.0)],
+            ("metacarpal1", [4.0, -25.0, 6.0]),
+        ),
+        m(
+            "ADPt",
+            &["ADPt"],
+            ("metacarpal3", [8.0, -30.0, 0.0]),
+            vec![
+                crossing("ADPt", "cmc1", 25.0, -10.0),
+                crossing("ADPt", "mcp1", 2.0, -8.0),
+            ],
+            ("proximal1", [1.0, -8.0, -7.0]),
+        ),
+        m(
+            "ADPo",
+            &["ADPo"],
+            ("carpals", [10.0, -18.0, 0.0]),
+            vec![
+                crossing("ADPo", "cmc1", 25.0, -8.0),
+                crossing("ADPo", "mcp1", 1.5, -8.0),
+            ],
+            ("proximal1", [1.0, -8.0, -7.0]),
+        ),
+    ]
 }

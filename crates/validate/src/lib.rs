@@ -7,6 +7,9 @@
 //!   rows beside them (`validation/an1983_index_moment_arms.csv`).
 //! * Wrist: Loren et al. 1996 (J Biomech 29:331) ranges of the mean moment
 //!   arms, seed 003 Table 3 (`validation/loren1996_wrist_moment_arms.csv`).
+//! * Thumb: Smutz et al. 1998 (J Biomech 31:565), means with SD, seed 003
+//!   Table 3 (`validation/smutz1998_thumb_moment_arms.csv`; six of its seven
+//!   columns, identified in the file).
 //!
 //! The mean moment arm of a muscle about a coordinate is the average of
 //! r(q) = −∂L/∂q over the coordinate's range with every other coordinate at
@@ -34,6 +37,9 @@ use serde::Serialize;
 pub const AN_1983: &str = include_str!("../../../validation/an1983_index_moment_arms.csv");
 /// Loren et al. 1996 ranges as transcribed from seed 003 Table 3.
 pub const LOREN_1996: &str = include_str!("../../../validation/loren1996_wrist_moment_arms.csv");
+/// Smutz et al. 1998 as transcribed from seed 003 Table 3 (columns
+/// identified in the file's header).
+pub const SMUTZ_1998: &str = include_str!("../../../validation/smutz1998_thumb_moment_arms.csv");
 
 /// Simpson intervals over a coordinate's range for the mean moment arm.
 pub const SIMPSON_INTERVALS: usize = 48;
@@ -134,6 +140,27 @@ pub fn an_1983() -> Result<Table, String> {
     })
 }
 
+/// The thumb table of Smutz et al. 1998.
+pub fn smutz_1998() -> Result<Table, String> {
+    let what = "validation/smutz1998_thumb_moment_arms.csv";
+    let mut cells = Vec::new();
+    for (i, f) in rows(SMUTZ_1998, what, 5)?.into_iter().enumerate() {
+        cells.push(Reference {
+            exp_mm: number(&f[2], what, i + 1)?,
+            sd_mm: number(&f[3], what, i + 1)?,
+            spread: Spread::Sd,
+            anybody_mm: Some(number(&f[4], what, i + 1)?),
+            joint: f[0].clone(),
+            muscle: f[1].clone(),
+        });
+    }
+    Ok(Table {
+        name: "thumb".into(),
+        source: "Smutz et al. 1998 (seed 003 Table 3)".into(),
+        cells,
+    })
+}
+
 /// The wrist table of Loren et al. 1996 (ranges of magnitudes, signed by
 /// the action).
 pub fn loren_1996() -> Result<Table, String> {
@@ -185,6 +212,15 @@ fn map(name: &str, joints: &[(&str, &str, Real)], muscles: &[(&str, &[&str])]) -
     }
 }
 
+const THUMB_MUSCLES: [(&str, &[&str]); 6] = [
+    ("FPL", &["FPL"]),
+    ("EPL", &["EPL"]),
+    ("EPB", &["EPB"]),
+    ("ADPo", &["ADPo"]),
+    ("OP", &["OP"]),
+    ("APL", &["APL"]),
+];
+
 const WRIST_MUSCLES: [(&str, &[&str]); 5] = [
     ("ECRB", &["ECRB"]),
     ("ECRL", &["ECRL"]),
@@ -206,6 +242,7 @@ impl NameMap {
             ("UI", &["UI2"]),
         ];
         muscles.extend(WRIST_MUSCLES);
+        muscles.extend(THUMB_MUSCLES);
         map(
             "digitus",
             &[
@@ -215,6 +252,11 @@ impl NameMap {
                 ("dip_flex", "dip2_flex", 1.0),
                 ("flex", "wrist_flex", 1.0),
                 ("dev", "wrist_dev", 1.0),
+                ("cmc_flex", "cmc1_flex", 1.0),
+                ("cmc_abd", "cmc1_abd", 1.0),
+                ("thumb_mcp_flex", "mcp1_flex", 1.0),
+                ("thumb_mcp_abd", "mcp1_abd", 1.0),
+                ("ip_flex", "ip1_flex", 1.0),
             ],
             &muscles,
         )
@@ -439,7 +481,7 @@ pub struct Validation {
 pub fn validate(model: &CompiledModel) -> Result<Validation, String> {
     let names = NameMap::detect(model);
     let mut groups = Vec::new();
-    for table in [an_1983()?, loren_1996()?] {
+    for table in [an_1983()?, loren_1996()?, smutz_1998()?] {
         let g = score(model, &names, &table)?;
         if g.n > 0 {
             groups.push(g);
