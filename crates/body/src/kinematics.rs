@@ -164,6 +164,43 @@ impl Skeleton {
         j
     }
 
+    /// Add Σᵢ Jᵢᵀwᵢ to `grad` for vectors wᵢ at points pᵢ of segments sᵢ
+    /// (ground frame [m]; Jᵢ the point's Jacobian): grad_c += Σᵢ wᵢ·∂pᵢ/∂q_c.
+    /// One pass up the tree: each node collects the sum F = Σ wᵢ and the
+    /// moment M = Σ pᵢ × wᵢ of everything it carries, and each axis, with
+    /// spatial motion (ω, v_O) per unit coordinate rate, adds ω·M + v_O·F
+    /// (since w·(v_O + ω × p) = v_O·w + ω·(p × w)). O(points + nodes),
+    /// against O(points × depth) for the Jacobians one by one: the hot
+    /// loop of moment arms, a path's length gradient.
+    pub fn add_points_jacobian_transpose(
+        &self,
+        poses: &Poses,
+        points: impl IntoIterator<Item = (SegmentIndex, Vec3, Vec3)>,
+        grad: &mut [Real],
+    ) {
+        let n = self.nodes.len();
+        let mut force = vec![Vec3::zeros(); n];
+        let mut moment = vec![Vec3::zeros(); n];
+        for (s, p, w) in points {
+            let i = self.segment_node[s.0];
+            force[i] += w;
+            moment[i] += p.cross(&w);
+        }
+        // parents precede their children in `nodes`
+        for i in (0..n).rev() {
+            if let Some(k) = self.nodes[i].axis {
+                let (_, da, _, c) = poses.axis[k];
+                let sv = &poses.subspace[k];
+                grad[c] += da * (sv.angular.dot(&moment[i]) + sv.linear.dot(&force[i]));
+            }
+            if let Some(p) = self.nodes[i].parent {
+                let (f, m) = (force[i], moment[i]);
+                force[p] += f;
+                moment[p] += m;
+            }
+        }
+    }
+
     /// Jacobian of a point fixed on segment `s` (3 × n_coordinates):
     /// ṗ_g = J q̇, p given in the segment frame [m].
     pub fn point_jacobian(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> DMat {

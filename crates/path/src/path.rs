@@ -529,23 +529,31 @@ impl Path {
             weight[k] -= e;
             weight[k + 1] += e;
         }
+        // every node's point Jacobian, in one pass up the tree (the origin
+        // on a host tendon has its own Jacobian)
+        let tendon_origin = origin_jacobian.is_some();
+        sk.add_points_jacobian_transpose(
+            poses,
+            state
+                .nodes
+                .iter()
+                .zip(&weight)
+                .enumerate()
+                .filter(|(k, (_, w))| !(*k == 0 && tendon_origin) && w.norm() > 0.0)
+                .map(|(_, (node, w))| (node.segment, node.position, *w)),
+            &mut grad,
+        );
+        if let Some(j) = origin_jacobian {
+            add_weighted(&mut grad, j, &weight[0]);
+        }
         for (k, (node, w)) in state.nodes.iter().zip(&weight).enumerate() {
-            if w.norm() == 0.0 {
+            if w.norm() == 0.0 || (k == 0 && tendon_origin) {
                 continue;
             }
-            if let (0, Some(j)) = (k, origin_jacobian) {
-                add_weighted(&mut grad, j, w);
-                continue;
-            }
-            let x = sk.segment_pose(poses, node.segment);
-            let local = x
-                .inverse_transform_point(&nalgebra::Point3::from(node.position))
-                .coords;
-            let j = sk.point_jacobian(poses, node.segment, &local);
-            add_weighted(&mut grad, &j, w);
             // moving point: + R ∂p_b/∂q_c
             if let Some(PointKind::Moving { components }) = node.point.map(|i| &self.points[i].kind)
             {
+                let x = sk.segment_pose(poses, node.segment);
                 for (axis, c) in components.iter().enumerate() {
                     if let Some((coord, f)) = c {
                         let mut dir = Vec3::zeros();
