@@ -537,3 +537,71 @@ fn arms_tenodesis_extends_the_finger_only_with_length_dependence() {
     assert!(mcp_change("pronated") < -60.0);
     assert!(mcp_change("pronated_single_joint").abs() < 10.0);
 }
+
+/// The default hand's linear passive joint stiffness and damping (its
+/// `joint_viscoelasticity` mechanism) are the means of Tsakonas et al.
+/// 2023's in-vivo measurements (18-23 participants per finger), recomputed
+/// here from the published per-participant values: MCP, PIP, DIP flexion
+/// and MCP abduction of fingers 2-5, K [N·m/rad] and B [N·m·s/rad], to the
+/// four significant digits the model states. Each lies inside the
+/// participants' range.
+#[test]
+fn default_hand_passive_joints_are_the_tsakonas_2023_means() {
+    let model = digitus_model::hand::default_hand();
+    let springs = model
+        .mechanisms
+        .iter()
+        .find_map(|m| match &m.kind {
+            digitus_model::MechanismKind::JointViscoelastic(s) => Some(s.clone()),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no joint_viscoelasticity mechanism"));
+    for (n, finger) in [(2, "Index"), (3, "Middle"), (4, "Ring"), (5, "Little")] {
+        let path = shared().join(format!(
+            "data/tsakonas-2023-finger-passive/Publication_Data__{finger}.csv"
+        ));
+        let text =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        // rows after the three header lines: K, B pairs for MCP, PIP, DIP, abduction
+        let mut columns = vec![Vec::new(); 8];
+        for line in text.lines().skip(3) {
+            let f: Vec<&str> = line.split(',').collect();
+            let values: Vec<Option<f64>> = (0..8)
+                .map(|k| f.get(k).and_then(|v| v.trim().parse().ok()))
+                .collect();
+            if values.iter().all(|v| v.is_some()) {
+                for (k, v) in values.into_iter().enumerate() {
+                    columns[k].push(v.unwrap_or(f64::NAN));
+                }
+            }
+        }
+        assert!(
+            columns[0].len() >= 18,
+            "{finger}: {} participants",
+            columns[0].len()
+        );
+        for (k, coordinate) in [
+            (0, format!("mcp{n}_flex")),
+            (2, format!("pip{n}_flex")),
+            (4, format!("dip{n}_flex")),
+            (6, format!("mcp{n}_abd")),
+        ] {
+            let s = springs
+                .iter()
+                .find(|s| s.coordinate == coordinate)
+                .unwrap_or_else(|| panic!("no spring on {coordinate}"));
+            for (col, value) in [(k, s.stiffness), (k + 1, s.damping)] {
+                let data = &columns[col];
+                let mean = data.iter().sum::<f64>() / data.len() as f64;
+                assert!(
+                    (value - mean).abs() <= 5e-4 * mean.abs(),
+                    "{coordinate} column {col}: model {value}, data mean {mean}"
+                );
+                let (lo, hi) = data
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+                assert!(value >= lo && value <= hi);
+            }
+        }
+    }
+}
