@@ -212,6 +212,14 @@ pub fn with_muscles(designs: &[crate::hand_muscles::MuscleDesign]) -> Model {
     crate::hand_muscles::add_muscles(&mut model, designs)
         .expect("the built-in muscle designs name the default hand's joints");
     model.mechanisms.push(Mechanism {
+        name: "intrinsic_passive".into(),
+        enabled: false,
+        kind: MechanismKind::Bushing(
+            crate::hand_passive::intrinsic_passive(&model)
+                .expect("the built-in passive curves name the default hand's joints"),
+        ),
+    });
+    model.mechanisms.push(Mechanism {
         name: "muscle_passive".into(),
         enabled: false,
         kind: MechanismKind::MusclePassive(crate::hand_muscles::muscle_passive()),

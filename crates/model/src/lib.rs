@@ -19,6 +19,7 @@ pub mod file;
 
 pub mod hand;
 pub mod hand_muscles;
+pub mod hand_passive;
 mod mechanism;
 mod model;
 pub mod muscle;
