@@ -739,4 +739,8 @@ fn validate_reports_the_default_hand() {
     let e = digitus(&["validate", "--model", &b, "--out", &o]);
     assert!(!e.status.success());
     assert!(String::from_utf8_lossy(&e.stderr).contains("FDP2"));
+    // a report folder that cannot be made (a file is in the way)
+    let e = digitus(&["validate", "--out", &b]);
+    assert!(!e.status.success());
+    assert!(String::from_utf8_lossy(&e.stderr).contains("cannot create the folder"));
 }

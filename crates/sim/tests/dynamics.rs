@@ -438,3 +438,46 @@ column = "angle"
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Bad muscle settings in a protocol are errors that say what is wrong: an
+/// unknown muscle state mode (with its line), an excitation for a muscle
+/// the model's muscle_passive mechanisms do not have, an excitation out of
+/// [0, 1], a minimum activation out of [0, 1).
+#[test]
+fn bad_muscle_settings_are_named() {
+    let base = |muscles: &str| {
+        format!(
+            "format = \"digitus-protocol\"\nversion = 1\nduration_s = 0.1\nfree = []\n[muscles]\n{muscles}\n"
+        )
+    };
+    let e = digitus_sim::protocol::parse(&base("states = \"static\""), None)
+        .err()
+        .unwrap_or_default();
+    assert!(
+        e.contains("expected \"dynamic\" or \"equilibrium\"") && e.contains("static"),
+        "{e}"
+    );
+    let e = digitus_sim::protocol::parse(&base("minimum_activation = 1.5"), None)
+        .err()
+        .unwrap_or_default();
+    assert!(e.contains("minimum_activation must lie in [0, 1)"), "{e}");
+    let e = digitus_sim::protocol::parse(&base("excitation = 0.2"), None)
+        .err()
+        .unwrap_or_default();
+    assert!(e.contains("line 6"), "{e}");
+    let mut model = digitus_model::hand::default_hand();
+    model
+        .set_enabled("muscle_passive", true)
+        .unwrap_or_else(|e| panic!("{e}"));
+    for (setting, expected) in [
+        ("excitation = { FDP9 = 0.1 }", "excitation of 'FDP9'"),
+        ("excitation = { FDP2 = 1.5 }", "must lie in [0, 1]"),
+    ] {
+        let p =
+            digitus_sim::protocol::parse(&base(setting), None).unwrap_or_else(|e| panic!("{e}"));
+        let e = digitus_sim::run::simulate(&model, &p, None)
+            .err()
+            .unwrap_or_default();
+        assert!(e.contains(expected), "{setting}: {e}");
+    }
+}
