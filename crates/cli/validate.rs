@@ -446,19 +446,15 @@ fn html(
         );
         body.push_str("<table><tr><th>joint</th><th>muscle</th><th>model muscles</th><th>model [mm]</th><th>exp [mm]</th><th>SD [mm]</th><th>error [mm]</th><th>within 1 SD</th><th>AnyBody [mm]</th></tr>");
         for cell in &g.cells {
+            let mut cols = cell.columns().map(|c| escape(&c));
+            // the model's muscles after the table's muscle key
+            let names = escape(&cell.model_muscles.join(", "));
+            cols[1] = format!("{}</td><td>{names}", cols[1]);
             let _ = write!(
                 body,
-                "<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{:.2}</td><td>{:.2}</td><td>{:.2}</td><td>{:+.2}</td><td>{}</td><td>{}</td></tr>",
+                "<tr class=\"{}\"><td>{}</td></tr>",
                 if cell.within_sd { "in" } else { "out" },
-                escape(&cell.joint),
-                escape(&cell.muscle),
-                escape(&cell.model_muscles.join(", ")),
-                cell.model_mm,
-                cell.exp_mm,
-                cell.sd_mm,
-                cell.error_mm,
-                if cell.within_sd { "yes" } else { "no" },
-                cell.anybody_mm.map_or("-".into(), |a| format!("{a:.2}"))
+                cols.join("</td><td>")
             );
         }
         body.push_str("</table>");

@@ -332,6 +332,24 @@ pub struct Cell {
     pub anybody_mm: Option<Real>,
 }
 
+impl Cell {
+    /// The cell as table text: joint, muscle, model, experiment, SD,
+    /// error [mm, two decimals], "yes"/"no" within 1 SD, AnyBody ("-"
+    /// without).
+    pub fn columns(&self) -> [String; 8] {
+        [
+            self.joint.clone(),
+            self.muscle.clone(),
+            format!("{:.2}", self.model_mm),
+            format!("{:.2}", self.exp_mm),
+            format!("{:.2}", self.sd_mm),
+            format!("{:+.2}", self.error_mm),
+            if self.within_sd { "yes" } else { "no" }.into(),
+            self.anybody_mm.map_or("-".into(), |a| format!("{a:.2}")),
+        ]
+    }
+}
+
 /// A scored group.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Group {
