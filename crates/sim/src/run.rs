@@ -196,11 +196,10 @@ pub fn simulate(
     let mut passive = Vec::with_capacity(sol.times.len());
     let mut muscle_forces = Vec::with_capacity(sol.times.len());
     for (t, y) in sol.times.iter().zip(&sol.states) {
-        let (q, _, _) = system.full_state(*t, &y[..n], &y[n..2 * n]);
-        let (tau, forces) = system.outputs(*t, y)?;
-        passive.push(tau);
-        muscle_forces.push(forces);
-        coordinates.push(q);
+        let out = system.outputs(*t, y)?;
+        passive.push(out.passive_torques);
+        muscle_forces.push(out.tendon_forces);
+        coordinates.push(out.coordinates);
     }
     Ok(Simulation {
         times: sol.times.clone(),

@@ -94,6 +94,18 @@ pub struct MotionSystem<'a> {
     cache: Mutex<GeometryCache>,
 }
 
+/// What [`MotionSystem::outputs`] gives at one instant.
+#[derive(Clone, Debug)]
+pub struct Outputs {
+    /// Every coordinate [rad or m].
+    pub coordinates: Vec<Real>,
+    /// The passive generalised forces on them [N·m or N].
+    pub passive_torques: Vec<Real>,
+    /// The tendon force of every muscle of
+    /// [`MotionSystem::muscle_names`] [N].
+    pub tendon_forces: Vec<Real>,
+}
+
 /// The muscle forces at one instant: tendon forces [N] in unit order, and
 /// the muscle states' derivatives.
 struct MuscleForces {
@@ -142,7 +154,6 @@ impl<'a> MotionSystem<'a> {
         for (m, hill) in model.passive_muscles() {
             let crossed = model.crossed_coordinates(m);
             let in_dynamics = free.iter().any(|c| crossed.contains(c));
-            let mut hill = hill.clone();
             let mut unit = Unit {
                 muscle: m,
                 excitation: 0.0,
@@ -157,7 +168,7 @@ impl<'a> MotionSystem<'a> {
             } = muscle_states
             {
                 if let Some(a) = minimum_activation {
-                    hill.params.activation.minimum = *a;
+                    unit.hill.params.activation.minimum = *a;
                 }
                 let name = &model.muscles[m].name;
                 unit.excitation = excitations
@@ -165,14 +176,13 @@ impl<'a> MotionSystem<'a> {
                     .find(|(n, _)| n == name)
                     .map_or(0.0, |(_, u)| *u);
                 if in_dynamics {
-                    if !hill.has_rigid_tendon() {
+                    if !unit.hill.has_rigid_tendon() {
                         unit.fiber_state = Some(n_fiber);
                         n_fiber += 1;
                     }
                     unit.activation_state = Some(n_activation);
                     n_activation += 1;
                 }
-                unit.hill = hill;
             }
             units.push(unit);
         }
@@ -348,13 +358,13 @@ impl<'a> MotionSystem<'a> {
     /// dynamics (at equilibrium). Adds r Fᵀ to `tau`.
     fn muscle_forces_at(
         &self,
-        q: &[Real],
+        poses: &digitus_body::Poses,
         u: &[Real],
         y: Option<&[Real]>,
         all: bool,
         tau: &mut [Real],
     ) -> Result<MuscleForces, String> {
-        let poses = self.poses(q)?;
+        let q = poses.q();
         let mut out = MuscleForces {
             tendon: vec![0.0; self.units.len()],
             fiber_rates: vec![0.0; self.n_fiber],
@@ -364,7 +374,7 @@ impl<'a> MotionSystem<'a> {
             if !(unit.in_dynamics || all) {
                 continue;
             }
-            let g = self.geometry(&poses, q, k)?;
+            let g = self.geometry(poses, q, k)?;
             let hill = &unit.hill;
             let err = |e| self.muscle_error(unit, e);
             let force = match (y, unit.activation_state) {
@@ -428,19 +438,21 @@ impl<'a> MotionSystem<'a> {
         let poses = self.poses(q)?;
         let mut tau = vec![0.0; q.len()];
         self.model.joint_passive_forces(&poses, u, &mut tau);
-        let muscles = self.muscle_forces_at(q, u, y, all, &mut tau)?;
+        let muscles = self.muscle_forces_at(&poses, u, y, all, &mut tau)?;
         Ok((tau, muscles))
     }
 
-    /// Passive generalised forces on every coordinate [N·m or N] and the
-    /// tendon force of every muscle of [`muscle_names`](Self::muscle_names)
-    /// [N] at state `y` and time t (outputs).
-    pub fn outputs(&self, t: Real, y: &[Real]) -> Result<(Vec<Real>, Vec<Real>), String> {
+    /// The outputs at state `y` and time t.
+    pub fn outputs(&self, t: Real, y: &[Real]) -> Result<Outputs, String> {
         let n = self.free.len();
         let (q, u, _) = self.full_state(t, &y[..n], &y[n..2 * n]);
         let states = (self.n_muscle_states() > 0).then(|| &y[2 * n..]);
         let (tau, m) = self.forces(&q, &u, states, true)?;
-        Ok((tau, m.tendon))
+        Ok(Outputs {
+            coordinates: q,
+            passive_torques: tau,
+            tendon_forces: m.tendon,
+        })
     }
 
     /// The generalised forces left unbalanced on the free coordinates at
@@ -452,16 +464,11 @@ impl<'a> MotionSystem<'a> {
         let zero = vec![0.0; qf.len()];
         let (q, u, prescribed) = self.full_state(t, qf, &zero);
         let states = if self.n_muscle_states() > 0 {
-            let ym = self.equilibrium_muscle_states(t, qf)?;
-            let mut y = qf.to_vec();
-            y.extend(&zero);
-            y.extend(ym);
-            Some(y)
+            Some(self.equilibrium_muscle_states(t, qf)?)
         } else {
             None
         };
-        let n = qf.len();
-        let (tau, _) = self.forces(&q, &u, states.as_deref().map(|y| &y[2 * n..]), false)?;
+        let (tau, _) = self.forces(&q, &u, states.as_deref(), false)?;
         let mut qddot = vec![0.0; q.len()];
         for (c, a) in &prescribed {
             qddot[c.index()] = *a;
