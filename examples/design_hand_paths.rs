@@ -25,7 +25,7 @@
 use digitus_math::Real;
 use digitus_model::CompiledModel;
 use digitus_model::hand_muscles::{MuscleDesign, designs};
-use digitus_validate::{an_1983, mean_moment_arm, summarise};
+use digitus_validate::{an_1983, summarise};
 use std::path::PathBuf;
 
 type Error = Box<dyn std::error::Error>;
@@ -104,12 +104,7 @@ const ANALOGUES: [(&str, usize, &str, &str); 12] = [
 /// Mean moment arm [mm] of the model's muscles `names` (their mean) about
 /// `coord`.
 fn arm(c: &CompiledModel, names: &[&str], coord: &str) -> Result<Real, Error> {
-    let k = c.coordinate(coord)?;
-    let mut v = 0.0;
-    for n in names {
-        v += mean_moment_arm(c, c.muscle(n)?, k)? / names.len() as Real;
-    }
-    Ok(v * 1e3)
+    Ok(digitus_validate::muscles_mean_moment_arm(c, names, coord)? * 1e3)
 }
 
 /// Weighted least squares of r_mj = α_m e_j over the given (m, j, y, sd)
@@ -274,7 +269,7 @@ fn main() -> Result<(), Error> {
     // calibration: offsets scaled (flexion) and shifted (lateral) until the
     // model's mean moment arms meet the targets
     for iteration in 0..30 {
-        let model = digitus_model::hand::with_muscles(&designs).compile()?;
+        let model = digitus_model::hand::with_muscles(&designs)?.compile()?;
         let mut worst: Real = 0.0;
         let mut worst_at = String::new();
         for (i, d) in designs.iter_mut().enumerate() {
@@ -310,7 +305,7 @@ fn main() -> Result<(), Error> {
         }
     }
     // Hill lengths scaled by the muscle-tendon length ratio at neutral
-    let model = digitus_model::hand::with_muscles(&designs).compile()?;
+    let model = digitus_model::hand::with_muscles(&designs)?.compile()?;
     let neutral = |c: &CompiledModel, names: &[&str]| -> Result<Real, Error> {
         let poses = c.skeleton.poses(&c.skeleton.default_q())?;
         let mut l = 0.0;
@@ -331,7 +326,7 @@ fn main() -> Result<(), Error> {
     println!("];");
     println!("pub const HILL: &[(&str, Real, Real, Real, Real)] = &[");
     for d in &designs {
-        let base = digitus_model::hand_muscles::arms_hill(d.arms);
+        let base = digitus_model::hand_muscles::arms_hill(d.arms)?;
         let ratio = neutral(&model, &[d.name])? / neutral(&arms_model, d.arms)?;
         println!(
             "    (\"{}\", {:.4}, {:.6}, {:.6}, {:.6}), // ARMS {} x {:.4}",

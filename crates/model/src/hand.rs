@@ -202,22 +202,21 @@ fn frustum(l: Real, d_prox: Real, d_dist: Real, breadth_scale: Real) -> MassSpec
 
 /// The default right hand for the reference subject (HL 182 mm, HB 85 mm).
 pub fn default_hand() -> Model {
+    // built-in data, checked by every test that builds the default hand
     with_muscles(&crate::hand_muscles::designs())
+        .unwrap_or_else(|e| unreachable!("the built-in muscle designs: {e}"))
 }
 
 /// The default skeleton with the given muscle designs (the design example
-/// calibrates them; [`default_hand`] uses the calibrated ones).
-pub fn with_muscles(designs: &[crate::hand_muscles::MuscleDesign]) -> Model {
+/// calibrates them; [`default_hand`] uses the calibrated ones). An error
+/// names a design whose joint does not exist or whose offset is too small.
+pub fn with_muscles(designs: &[crate::hand_muscles::MuscleDesign]) -> Result<Model, String> {
     let mut model = skeleton();
-    crate::hand_muscles::add_muscles(&mut model, designs)
-        .expect("the built-in muscle designs name the default hand's joints");
+    crate::hand_muscles::add_muscles(&mut model, designs)?;
     model.mechanisms.push(Mechanism {
         name: "intrinsic_passive".into(),
         enabled: false,
-        kind: MechanismKind::Bushing(
-            crate::hand_passive::intrinsic_passive(&model)
-                .expect("the built-in passive curves name the default hand's joints"),
-        ),
+        kind: MechanismKind::Bushing(crate::hand_passive::intrinsic_passive(&model)?),
     });
     model.mechanisms.push(Mechanism {
         name: "muscle_passive".into(),
@@ -230,7 +229,7 @@ pub fn with_muscles(designs: &[crate::hand_muscles::MuscleDesign]) -> Model {
         enabled: true,
         kind: MechanismKind::Wrapping(Wrapping { muscles: vec![] }),
     });
-    model
+    Ok(model)
 }
 
 /// The default hand's skeleton and joint mechanisms, without muscles.

@@ -61,7 +61,8 @@ pub struct Crossing {
     pub lateral_mm: Real,
 }
 
-/// Hill parameters of a muscle as ARMS 4.3 gives them.
+/// Hill parameters of a muscle: ARMS 4.3's, or those scaled from them in
+/// [`HILL`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ArmsHill {
     /// F₀ [N].
@@ -72,9 +73,6 @@ pub struct ArmsHill {
     pub tendon_slack_length: Real,
     /// α₀ [rad].
     pub pennation: Real,
-    /// Muscle-tendon length of the ARMS path at ARMS's neutral posture [m]
-    /// (the reference of the length ratio).
-    pub arms_length: Real,
 }
 
 /// A muscle of the default hand.
@@ -96,8 +94,8 @@ pub struct MuscleDesign {
     pub crossings: Vec<Crossing>,
     /// Insertion: segment and position [mm].
     pub insertion: (&'static str, [Real; 3]),
-    /// Hill parameters.
-    pub hill: ArmsHill,
+    /// Hill parameters (`None`: unknown, an error when the muscle is added).
+    pub hill: Option<ArmsHill>,
 }
 
 /// Distance a [m] of a crossing's via points from the joint centre along
@@ -203,7 +201,12 @@ pub fn add_muscles(model: &mut Model, designs: &[MuscleDesign]) -> Result<(), St
             }
         }
         points.push(fixed(d.insertion.0, mm(d.insertion.1)));
-        let h = &d.hill;
+        let h = d.hill.as_ref().ok_or_else(|| {
+            format!(
+                "muscle '{}': no Hill parameters (not in HILL, and ARMS 4.3 has none of {:?})",
+                d.name, d.arms
+            )
+        })?;
         model.muscles.push(MuscleDef {
             name: d.name.into(),
             points,
@@ -464,35 +467,45 @@ pub const ARMS_HILL: &[(&str, Real, Real, Real, Real)] = &[
 ];
 
 /// ARMS's parameters of `names` combined (one muscle: itself; two heads:
-/// forces summed, lengths and pennation force-weighted), with `arms_length`
-/// 0 until the design example measures it.
-pub fn arms_hill(names: &[&str]) -> ArmsHill {
-    let rows: Vec<_> = names
+/// forces summed, lengths and pennation force-weighted); an error names a
+/// muscle [`ARMS_HILL`] does not have.
+pub fn arms_hill(names: &[&str]) -> Result<ArmsHill, String> {
+    let rows = names
         .iter()
-        .filter_map(|n| ARMS_HILL.iter().find(|r| r.0 == *n))
-        .collect();
+        .map(|n| {
+            ARMS_HILL
+                .iter()
+                .find(|r| r.0 == *n)
+                .ok_or_else(|| format!("no ARMS 4.3 Hill parameters for '{n}'"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let f: Real = rows.iter().map(|r| r.1).sum();
+    if rows.is_empty() || f <= 0.0 {
+        return Err("no ARMS 4.3 muscle named".into());
+    }
     let w = |k: fn(&(&str, Real, Real, Real, Real)) -> Real| -> Real {
         rows.iter().map(|r| r.1 * k(r)).sum::<Real>() / f
     };
-    ArmsHill {
+    Ok(ArmsHill {
         max_isometric_force: f,
         optimal_fiber_length: w(|r| r.2),
         tendon_slack_length: w(|r| r.3),
         pennation: w(|r| r.4),
-        arms_length: 0.0,
-    }
+    })
 }
 
-fn hill(name: &str, arms: &[&str]) -> ArmsHill {
-    let mut h = arms_hill(arms);
-    if let Some((_, f, l0, ls, pen)) = HILL.iter().find(|r| r.0 == name) {
-        h.max_isometric_force = *f;
-        h.optimal_fiber_length = *l0;
-        h.tendon_slack_length = *ls;
-        h.pennation = *pen;
+/// The muscle's parameters from [`HILL`], else ARMS's unscaled (before the
+/// design example has run); `None` if neither has them.
+fn hill(name: &str, arms: &[&str]) -> Option<ArmsHill> {
+    match HILL.iter().find(|r| r.0 == name) {
+        Some((_, f, l0, ls, pen)) => Some(ArmsHill {
+            max_isometric_force: *f,
+            optimal_fiber_length: *l0,
+            tendon_slack_length: *ls,
+            pennation: *pen,
+        }),
+        None => arms_hill(arms).ok(),
     }
-    h
 }
 
 /// The default hand's muscles: the index finger's seven and the six wrist
@@ -501,7 +514,12 @@ fn hill(name: &str, arms: &[&str]) -> ArmsHill {
 /// proximal of the wrist centre, the supracondylar ridge 29 cm, the ulna's
 /// shaft for FDP and EIP), insertions on the phalanx or metacarpal bases.
 /// The crossings' initial offsets are ARMS 4.3's mean moment arms; the
-/// calibrated ones are in [`CALIBRATED`].
+/// calibrated ones are in [`CALIBRATED`]. The origins' and insertions'
+/// exact places (approximate anatomy, not measured) set only the
+/// muscle-tendon lengths, and the ratio of those to ARMS's scales the
+/// fibre and tendon lengths, so normalised fibre lengths and moment arms do
+/// not depend on them; the lumbricals' origins lie on the FDP tendon in the
+/// palm, proximal of the MCP crossing (a point on a wrap would be an error).
 pub fn designs() -> Vec<MuscleDesign> {
     let d = |name: &'static str,
              arms: &'static [&'static str],
