@@ -107,16 +107,10 @@ pub fn run(model: &Model, out: &Path) -> Result<Report> {
             "joint", "muscle", "model", "exp", "SD", "error"
         );
         for cell in &g.cells {
+            let [joint, muscle, model_mm, exp, sd, error, within, _] = cell.columns();
             let _ = writeln!(
                 text,
-                "{:<9} {:<6} {:>8.2} {:>8.2} {:>6.2} {:>+8.2}  {}",
-                cell.joint,
-                cell.muscle,
-                cell.model_mm,
-                cell.exp_mm,
-                cell.sd_mm,
-                cell.error_mm,
-                if cell.within_sd { "yes" } else { "no" }
+                "{joint:<9} {muscle:<6} {model_mm:>8} {exp:>8} {sd:>6} {error:>8}  {within}"
             );
         }
         let _ = writeln!(text, "{}", summary_line(g));
@@ -324,11 +318,11 @@ fn drawing(c: &CompiledModel) -> Result<String> {
     let pad = 0.02;
     min -= Vec3::repeat(pad);
     max += Vec3::repeat(pad);
-    // views: (title, horizontal axis, vertical axis, flip horizontal)
+    // views: (title, horizontal axis, vertical axis)
     let views = [
-        ("palmar view (radial to the right)", 2usize, 1usize, false),
-        ("radial side (volar to the right)", 0, 1, false),
-        ("along the forearm (radial right, volar up)", 2, 0, false),
+        ("palmar view (radial to the right)", 2usize, 1usize),
+        ("radial side (volar to the right)", 0, 1),
+        ("along the forearm (radial right, volar up)", 2, 0),
     ];
     let size = 240.0;
     let mut s = format!(
@@ -337,7 +331,7 @@ fn drawing(c: &CompiledModel) -> Result<String> {
         size + 40.0
     );
     let span = (max - min).max();
-    for (v, (title, h, vv, _)) in views.iter().enumerate() {
+    for (v, (title, h, vv)) in views.iter().enumerate() {
         let ox = 10.0 + v as Real * (size + 20.0);
         let map = |p: &Vec3| -> (Real, Real) {
             let x = ox + (p[*h] - min[*h]) / span * size;
@@ -346,7 +340,7 @@ fn drawing(c: &CompiledModel) -> Result<String> {
         };
         let _ = write!(
             s,
-            "<text x=\"{ox}\" y=\"14\">{title}</text><g clip-path=\"none\"><rect x=\"{ox}\" y=\"30\" width=\"{size}\" height=\"{size}\" fill=\"none\" stroke=\"#ddd\"/>"
+            "<text x=\"{ox}\" y=\"14\">{title}</text><g><rect x=\"{ox}\" y=\"30\" width=\"{size}\" height=\"{size}\" fill=\"none\" stroke=\"#ddd\"/>"
         );
         for (a, b) in &bones {
             let ((x1, y1), (x2, y2)) = (map(a), map(b));

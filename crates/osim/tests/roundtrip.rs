@@ -262,11 +262,10 @@ fn check(d: &Diff) {
     assert!(d.length <= 1e-9 && d.moment_arm <= 1e-9, "{d:?}");
 }
 
-#[test]
-fn default_hand_round_trips() {
-    // without what OpenSim cannot hold: the lumbrical's origin on the FDP
-    // tendon, and muscle passive forces switched off (OpenSim's are always
-    // on)
+/// The default hand without what OpenSim cannot hold: the lumbrical's
+/// origin on the FDP tendon, and muscle passive forces switched off
+/// (OpenSim's are always on).
+fn exportable_default_hand() -> Model {
     let mut m = hand::default_hand();
     m.muscles.retain(|mu| mu.origin_on.is_none());
     m.set_enabled("muscle_passive", true).unwrap();
@@ -279,6 +278,12 @@ fn default_hand_round_trips() {
             mp.reference.clear();
         }
     }
+    m
+}
+
+#[test]
+fn default_hand_round_trips() {
+    let m = exportable_default_hand();
     let (report, back) = round_trip(&m);
     // solids become explicit values, the subject is left out: nothing that
     // changes the mechanics
@@ -302,15 +307,7 @@ fn default_hand_round_trips() {
 /// wrapping; with only EDC2 listed, the others keep their wraps.
 #[test]
 fn default_hand_without_wrapping_round_trips() {
-    let mut m = hand::default_hand();
-    m.muscles.retain(|mu| mu.origin_on.is_none());
-    m.set_enabled("muscle_passive", true).unwrap();
-    for k in &mut m.mechanisms {
-        if let MechanismKind::MusclePassive(mp) = &mut k.kind {
-            k.name = "osim_muscle_passive".into();
-            mp.reference.clear();
-        }
-    }
+    let mut m = exportable_default_hand();
     m.set_enabled("wrapping", false).unwrap();
     let e = export(&m).unwrap_or_else(|err| panic!("export: {err}"));
     assert!(e.report.iter().all(|r| !r.mechanics), "{:?}", e.report);

@@ -421,6 +421,22 @@ pub fn mean_moment_arm(
     Ok(sum / (3.0 * n as Real))
 }
 
+/// The mean of [`mean_moment_arm`] over the muscles `muscles` (e.g. two
+/// heads of one muscle) about `coordinate` [m]; errors name an unknown
+/// muscle or coordinate.
+pub fn muscles_mean_moment_arm<S: AsRef<str>>(
+    model: &CompiledModel,
+    muscles: &[S],
+    coordinate: &str,
+) -> Result<Real, String> {
+    let k = model.coordinate(coordinate)?;
+    let mut value = 0.0;
+    for m in muscles {
+        value += mean_moment_arm(model, model.muscle(m.as_ref())?, k)? / muscles.len() as Real;
+    }
+    Ok(value)
+}
+
 /// Score `table` on `model` under `names`; cells whose muscle or joint the
 /// model lacks are left out (the result says how many were scored).
 pub fn score(model: &CompiledModel, names: &NameMap, table: &Table) -> Result<Group, String> {
@@ -433,21 +449,11 @@ pub fn score(model: &CompiledModel, names: &NameMap, table: &Table) -> Result<Gr
         let Some((_, muscles)) = names.muscles.iter().find(|(m, _)| *m == r.muscle) else {
             continue;
         };
-        let Ok(k) = model.coordinate(coordinate) else {
+        if model.coordinate(coordinate).is_err() || muscles.iter().any(|n| model.muscle(n).is_err())
+        {
             continue;
-        };
-        let Ok(indices) = muscles
-            .iter()
-            .map(|n| model.muscle(n))
-            .collect::<Result<Vec<_>, _>>()
-        else {
-            continue;
-        };
-        let mut value = 0.0;
-        for m in &indices {
-            value += mean_moment_arm(model, *m, k)? / indices.len() as Real;
         }
-        let model_mm = sign * value * 1e3;
+        let model_mm = sign * muscles_mean_moment_arm(model, muscles, coordinate)? * 1e3;
         let error_mm = model_mm - r.exp_mm;
         cells.push(Cell {
             muscle: r.muscle.clone(),
