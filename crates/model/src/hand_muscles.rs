@@ -18,6 +18,8 @@
 //! each crossing over its coordinate's range is set, to 1e-3 mm, by the
 //! crossing's (x, z), calibrated by `cargo run --release --example
 //! design_hand_paths` (which also derives the targets: see models/README.md).
+//! The long flexors' wrist crossing wraps the volar carpus, an ellipsoid,
+//! instead of a cylinder (`joint_head`).
 //!
 //! # The extensor mechanism
 //! Distal to the MCP the extensors (EDC2, EIP) run in the central slip over
@@ -126,6 +128,34 @@ fn via_distance(x: Real, z: Real, flex: [Real; 2], lateral: Option<[Real; 2]>) -
 /// lateral offset plus its sideways travel.
 const CYLINDER_HALF_LENGTH: Real = 0.05;
 
+/// Half width of the volar carpus under the carpal tunnel, the ellipsoid's
+/// semi-axis along the flexion axis [m]: MoBL-ARMS 4.1's FDS and FDP
+/// wrist ellipsoids (Saul et al. 2015) have 25 mm.
+const CARPAL_HALF_WIDTH: Real = 0.025;
+
+/// The long flexors of the fingers and thumb.
+fn long_flexor(muscle: &str) -> bool {
+    ["FDS", "FDP", "FPL"].iter().any(|p| muscle.starts_with(p))
+}
+
+/// The joint head a crossing's tendon wraps when the joint bends away from
+/// it, in the joint frame: the volar carpus for the long flexors at the
+/// wrist (an ellipsoid, as MoBL-ARMS 4.1 has), otherwise the joint's head
+/// as a cylinder on the flexion axis (Landsmeer's model III).
+fn joint_head(muscle: &str, joint: &str, x: Real) -> Shape {
+    if joint == "wrist" && long_flexor(muscle) {
+        Shape::Ellipsoid {
+            semi_axes: Vec3::new(x.abs(), x.abs(), CARPAL_HALF_WIDTH),
+        }
+    } else {
+        // a capsule as wide as the joint (the tendon never reaches its caps)
+        Shape::Cylinder {
+            radius: x.abs(),
+            half_length: Some(CYLINDER_HALF_LENGTH),
+        }
+    }
+}
+
 fn mm(v: [Real; 3]) -> Vec3 {
     Vec3::new(v[0], v[1], v[2]) * 1e-3
 }
@@ -184,12 +214,7 @@ pub fn add_muscles(model: &mut Model, designs: &[MuscleDesign]) -> Result<(), St
                 name: obstacle,
                 segment: joint.parent.clone(),
                 frame,
-                // a capsule as wide as the joint (the tendon never reaches
-                // its caps)
-                shape: Shape::Cylinder {
-                    radius: x.abs(),
-                    half_length: Some(CYLINDER_HALF_LENGTH),
-                },
+                shape: joint_head(d.name, c.joint, x),
                 hint: Some(Vec3::new(x.signum() * 0.01, 0.0, 0.0)),
                 skip_when_end_inside: false,
             });
@@ -243,10 +268,10 @@ pub fn muscle_passive() -> MusclePassive {
 /// written by `cargo run --release --example design_hand_paths`; a
 /// crossing not listed keeps its initial offsets of [`designs`].
 pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
-    ("FDS2", "wrist", 11.5348, 4.3263),
+    ("FDS2", "wrist", 11.6276, 4.3336),
     ("FDS2", "mcp2", 9.1451, -0.2256),
     ("FDS2", "pip2", 4.9145, 0.0000),
-    ("FDP2", "wrist", 10.0402, 4.3849),
+    ("FDP2", "wrist", 10.1188, 4.3910),
     ("FDP2", "mcp2", 8.1757, 0.6462),
     ("FDP2", "pip2", 5.4120, 0.0000),
     ("FDP2", "dip2", 3.2062, 0.0000),
@@ -265,10 +290,10 @@ pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
     ("UI2", "mcp2", 5.3577, -5.8934),
     ("UI2", "pip2", -2.4434, -4.0000),
     ("UI2", "dip2", -1.6885, 0.0000),
-    ("FDS3", "wrist", 11.9756, 2.7486),
+    ("FDS3", "wrist", 12.0148, 2.7517),
     ("FDS3", "mcp3", 8.9408, 0.2177),
     ("FDS3", "pip3", 6.6059, 0.0000),
-    ("FDP3", "wrist", 10.1409, 0.3906),
+    ("FDP3", "wrist", 10.1415, 0.3907),
     ("FDP3", "mcp3", 7.7808, 0.1721),
     ("FDP3", "pip3", 6.0974, 0.0000),
     ("FDP3", "dip3", 4.2741, 0.0000),
@@ -285,10 +310,10 @@ pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
     ("UI3", "mcp3", 1.2488, -6.1956),
     ("UI3", "pip3", -2.4806, -4.0000),
     ("UI3", "dip3", -1.7143, 0.0000),
-    ("FDS4", "wrist", 12.1108, -2.8949),
+    ("FDS4", "wrist", 12.1549, -2.8914),
     ("FDS4", "mcp4", 8.4284, -0.0967),
     ("FDS4", "pip4", 3.1747, 0.0000),
-    ("FDP4", "wrist", 10.4182, -1.6976),
+    ("FDP4", "wrist", 10.4303, -1.6966),
     ("FDP4", "mcp4", 7.8231, -0.6817),
     ("FDP4", "pip4", 4.4794, 0.0000),
     ("FDP4", "dip4", 3.0455, 0.0000),
@@ -305,10 +330,10 @@ pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
     ("UI4", "mcp4", 1.8588, -5.6585),
     ("UI4", "pip4", -2.3193, -4.0000),
     ("UI4", "dip4", -1.6028, 0.0000),
-    ("FDS5", "wrist", 12.3049, -4.2926),
+    ("FDS5", "wrist", 12.4048, -4.2847),
     ("FDS5", "mcp5", 6.8744, -1.6617),
     ("FDS5", "pip5", 4.9682, 0.0000),
-    ("FDP5", "wrist", 10.7079, -3.1797),
+    ("FDP5", "wrist", 10.7525, -3.1762),
     ("FDP5", "mcp5", 5.4173, -1.4290),
     ("FDP5", "pip5", 4.9130, 0.0000),
     ("FDP5", "dip5", 3.5811, 0.0000),
@@ -328,7 +353,7 @@ pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
     ("EDM", "pip5", -2.5967, 0.0000),
     ("EDM", "dip5", -1.7945, 0.0000),
     ("FDM", "mcp5", 5.1103, -4.5057),
-    ("FPL", "wrist", 14.5546, 11.0363),
+    ("FPL", "wrist", 15.5079, 11.1113),
     ("FPL", "cmc1", 15.6269, -0.0177),
     ("FPL", "mcp1", 10.0802, 0.0000),
     ("FPL", "ip1", 6.6153, 0.0000),
@@ -361,34 +386,34 @@ pub const CALIBRATED: &[(&str, &str, Real, Real)] = &[
 /// Hill parameters (muscle, F₀ [N], l₀ᴹ [m], lₛᵀ [m], α₀ [rad]) with the
 /// lengths scaled to digitus' paths, written by the same example.
 pub const HILL: &[(&str, Real, Real, Real, Real)] = &[
-    ("FDS2", 162.5000, 0.088780, 0.294670, 0.104720), // ARMS FDSI x 1.0632
-    ("FDP2", 197.3000, 0.067324, 0.275259, 0.122173), // ARMS FDPI x 0.8989
+    ("FDS2", 162.5000, 0.088782, 0.294675, 0.104720), // ARMS FDSI x 1.0633
+    ("FDP2", 197.3000, 0.067325, 0.275263, 0.122173), // ARMS FDPI x 0.8989
     ("EDC2", 48.8000, 0.068409, 0.340658, 0.052360),  // ARMS EDCI x 0.9773
     ("EIP", 47.3000, 0.058768, 0.190671, 0.104720),   // ARMS EIP x 0.9978
-    ("LU2", 5.5900, 0.092092, 0.001602, 0.020944),    // ARMS LUMI x 1.3545
+    ("LU2", 5.5900, 0.092094, 0.001602, 0.020944),    // ARMS LUMI x 1.3545
     ("RI2", 76.2100, 0.021111, 0.031005, 0.160570),   // ARMS 1stDI_MC1+1stDI_MC2 x 0.8203
     ("UI2", 38.1000, 0.067619, 0.043814, 0.109956),   // ARMS 1stPI x 2.2039
-    ("FDS3", 258.8000, 0.080316, 0.309231, 0.122173), // ARMS FDSM x 1.0723
+    ("FDS3", 258.8000, 0.080316, 0.309233, 0.122173), // ARMS FDSM x 1.0723
     ("FDP3", 212.4000, 0.076955, 0.272085, 0.104720), // ARMS FDPM x 0.9216
     ("EDC3", 94.4000, 0.070987, 0.335681, 0.052360),  // ARMS EDCM x 0.9805
     ("LU3", 4.0600, 0.099882, 0.003710, 0.027925),    // ARMS LUMM x 1.4664
     ("RI3", 68.1000, 0.065853, 0.050272, 0.143117),   // ARMS 2ndDI x 2.1378
     ("UI3", 48.3000, 0.065521, 0.050984, 0.171042),   // ARMS 3rdDI x 2.0693
-    ("FDS4", 171.2000, 0.072572, 0.309068, 0.069813), // ARMS FDSR x 0.9860
-    ("FDP4", 172.9000, 0.073116, 0.267771, 0.122173), // ARMS FDPR x 0.9162
+    ("FDS4", 171.2000, 0.072573, 0.309074, 0.069813), // ARMS FDSR x 0.9860
+    ("FDP4", 172.9000, 0.073116, 0.267773, 0.122173), // ARMS FDPR x 0.9162
     ("EDC4", 109.2000, 0.061509, 0.335486, 0.052360), // ARMS EDCR x 0.9826
-    ("LU4", 4.0600, 0.099073, 0.001063, 0.019199),    // ARMS LUMR x 1.4364
+    ("LU4", 4.0600, 0.099072, 0.001063, 0.019199),    // ARMS LUMR x 1.4364
     ("RI4", 33.0000, 0.066958, 0.038873, 0.134390),   // ARMS 2ndPI x 2.0984
     ("UI4", 46.2300, 0.060117, 0.045570, 0.164061),   // ARMS 4thDI x 1.8986
-    ("FDS5", 75.3000, 0.051434, 0.320722, 0.087266),  // ARMS FDSL x 0.9987
-    ("FDP5", 236.8000, 0.066168, 0.259064, 0.139626), // ARMS FDPL x 0.8834
+    ("FDS5", 75.3000, 0.051439, 0.320752, 0.087266),  // ARMS FDSL x 0.9988
+    ("FDP5", 236.8000, 0.066171, 0.259077, 0.139626), // ARMS FDPL x 0.8835
     ("EDC5", 39.4000, 0.062325, 0.316180, 0.034907),  // ARMS EDCL x 0.9588
-    ("LU5", 3.0500, 0.083807, 0.000606, 0.012217),    // ARMS LUML x 1.3630
+    ("LU5", 3.0500, 0.083803, 0.000606, 0.012217),    // ARMS LUML x 1.3630
     ("RI5", 31.0000, 0.054241, 0.032031, 0.143117),   // ARMS 3rdPI x 1.8727
     ("UI5", 45.2000, 0.061107, 0.009287, 0.068068),   // ARMS ADM x 1.0777
     ("EDM", 72.4000, 0.063992, 0.313569, 0.052360),   // ARMS EDM x 0.9480
     ("FDM", 27.4000, 0.054901, 0.007027, 0.062832),   // ARMS FDM x 1.1018
-    ("FPL", 201.0000, 0.067592, 0.241224, 0.122173),  // ARMS FPL x 1.2245
+    ("FPL", 201.0000, 0.068052, 0.242865, 0.122173),  // ARMS FPL x 1.2328
     ("EPL", 88.3000, 0.041777, 0.178327, 0.104720),   // ARMS EPL x 0.7737
     ("EPB", 46.0000, 0.070234, 0.120179, 0.122173),   // ARMS EPB x 1.0405
     ("APL", 116.7000, 0.058739, 0.106686, 0.139626),  // ARMS APL x 0.8238
