@@ -31,5 +31,5 @@ pub use mechanism::{
     Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointExponential, JointSpringDamper,
     Mechanism, MechanismKind, MusclePassive, STANDARD_GRAVITY, SegmentFrame, Wrapping,
 };
-pub use model::{CompiledModel, Model, MuscleGeometry};
+pub use model::{CompiledModel, Model, MuscleGeometry, suggestion};
 pub use scale::{Subject, scale_model};

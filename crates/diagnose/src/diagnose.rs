@@ -1,0 +1,872 @@
+//! The diagnosis: fit the model's free parameters, screen the mechanisms
+//! it lacks by score tests, confirm the best by refits scored on held-out
+//! trials.
+//!
+//! Free parameters θ: the amplitudes of the mechanisms the model has that
+//! the observations see (a strength or mass error scales them), the
+//! segments' size scale when there are moment arms, and a joint-angle
+//! offset for every coordinate in the postures (bounded to ±10°).
+//! The fit minimises Σ ((yᵢ − ŷᵢ(θ))/σᵢ)² by bounded Levenberg-Marquardt
+//! on a linearisation in the offsets around the current ones,
+//! ŷ(a, δ) = ŷ(a, δ₀) + ∂ŷ/∂δ (δ − δ₀), re-linearised until the offsets
+//! settle (contributions are linear in the amplitudes).
+//!
+//! Screening: the noise model (a per-trial offset and AR(1) noise within
+//! trials, [`score::estimate_noise`]) is estimated from the residuals of
+//! the model with every available candidate added, so that a missing
+//! effect does not pass for correlated noise; residuals, the free
+//! parameters' sensitivities X and each candidate's sensitivity Z at its
+//! off value are whitened with it, and the score statistic
+//! S = eᵀZ⊥(Z⊥ᵀZ⊥)⁺Z⊥ᵀe with Z⊥ = (I − P_X)Z is referred to χ²
+//! ([`score::score_test`]); p-values are Holm-corrected over the
+//! detectable candidates. Candidates whose orthogonalised sensitivities
+//! have |cos| > 0.95 are ambiguous with each other.
+
+use crate::measure::MeasurementSet;
+use crate::mechanisms::{self, Mechanism};
+use crate::predict::{Contributions, Design, Evaluator, MECHANISMS, PredictError, column};
+use crate::score;
+use digitus_math::Real;
+use digitus_model::Model;
+use faer::Mat;
+use serde::Serialize;
+
+/// Settings of a diagnosis.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Significance level of the screening (after Holm's correction).
+    pub alpha: Real,
+    /// |cos| above which two candidates are ambiguous.
+    pub collinearity: Real,
+    /// How many of the best candidates are confirmed by refits.
+    pub confirm: usize,
+    /// Bound of the fitted joint-angle offsets [rad].
+    pub max_offset: Real,
+    /// Folds of the held-out scoring (whole trial groups).
+    pub folds: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            alpha: 0.05,
+            collinearity: 0.95,
+            confirm: 3,
+            max_offset: 10f64.to_radians(),
+            folds: 5,
+        }
+    }
+}
+
+/// Errors of a diagnosis.
+#[derive(Debug, thiserror::Error)]
+pub enum DiagnoseError {
+    /// Predictions failed.
+    #[error(transparent)]
+    Predict(#[from] PredictError),
+    /// The fit failed.
+    #[error("the fit of the free parameters failed: {0}")]
+    Fit(String),
+    /// The data cannot support a diagnosis.
+    #[error("{0}")]
+    Data(String),
+}
+
+/// A fitted model: amplitudes, offsets, residuals.
+#[derive(Clone, Debug, Serialize)]
+pub struct Fitted {
+    /// Amplitude per mechanism of [`MECHANISMS`] (fixed ones included).
+    pub amplitudes: Vec<Real>,
+    /// Tendon slack-length scale of the passive muscle forces.
+    pub slack: Real,
+    /// Joint-angle offsets per coordinate of the postures [rad].
+    pub offsets: Vec<Real>,
+    /// RMSE of the residuals in the observations' SI units (mixed kinds:
+    /// see `rmse_over_sigma`).
+    pub rmse: Real,
+    /// RMS of the residuals over their noise SDs.
+    pub rmse_over_sigma: Real,
+    /// Held-out RMS over the noise SDs (each trial group predicted by the
+    /// fit to the others).
+    pub heldout_rmse_over_sigma: Real,
+    /// Held-out RMSE in SI units.
+    pub heldout_rmse: Real,
+}
+
+/// One screened candidate.
+#[derive(Clone, Debug, Serialize)]
+pub struct Candidate {
+    /// Mechanism name.
+    pub mechanism: String,
+    /// Score statistic (χ² with `dof` degrees of freedom under H₀).
+    pub statistic: Real,
+    /// Degrees of freedom.
+    pub dof: usize,
+    /// p-value, Holm-corrected over the detectable candidates.
+    pub p_value: Real,
+    /// Share of the (whitened) residual it explains.
+    pub explained_share: Real,
+    /// RMS over σ predicted after adding it.
+    pub predicted_rmse_over_sigma: Real,
+    /// The design cannot see it (no sensitivity orthogonal to the fitted
+    /// parameters).
+    pub undetectable: bool,
+    /// Candidates it cannot be told apart from on this design.
+    pub ambiguous_with: Vec<String>,
+    /// What would separate them.
+    pub separate_by: Vec<String>,
+    /// Refit with it added, scored on held-out trials.
+    pub confirmed: Option<Fitted>,
+}
+
+/// The verdict.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Verdict {
+    /// A mechanism is missing (or one of an ambiguous set).
+    Missing {
+        /// The best-ranked mechanism.
+        mechanism: String,
+        /// Those it is ambiguous with.
+        ambiguous_with: Vec<String>,
+    },
+    /// Nothing significant.
+    NoMissingEffect,
+}
+
+/// The result of a diagnosis.
+#[derive(Clone, Debug, Serialize)]
+pub struct Diagnosis {
+    /// Observations used.
+    pub n: usize,
+    /// The coordinates that got offsets.
+    pub offset_coordinates: Vec<String>,
+    /// The model as given, with its free parameters fitted.
+    pub baseline: Fitted,
+    /// The noise model the screening used (in units of σ).
+    pub noise: score::NoiseModel,
+    /// Every candidate, most significant first.
+    pub candidates: Vec<Candidate>,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// The screening's whitening (for non-centralities).
+    #[serde(skip)]
+    pub screen: Screen,
+}
+
+/// The observations as the fit sees them.
+pub struct Data<'a> {
+    /// The evaluator.
+    pub evaluator: &'a Evaluator,
+    /// The resolved design.
+    pub design: Design,
+    /// Observed values [SI].
+    pub y: Vec<Real>,
+    /// Noise SDs [SI].
+    pub sigma: Vec<Real>,
+    /// Trial index per observation.
+    pub trial: Vec<usize>,
+    /// Group index per observation.
+    pub group: Vec<usize>,
+}
+
+impl<'a> Data<'a> {
+    /// Resolve `set` against the evaluator. Observations without an SD
+    /// get their channel's: the RMS of the residuals of the model with
+    /// every candidate added (a first fit with unit SDs).
+    pub fn new(evaluator: &'a Evaluator, set: &MeasurementSet) -> Result<Self, DiagnoseError> {
+        let design = evaluator.design(set)?;
+        let used: Vec<_> = set.observations.iter().filter(|o| !o.masked).collect();
+        if used.is_empty() {
+            return Err(DiagnoseError::Data(format!(
+                "measurement set '{}' has no unmasked observations",
+                set.name
+            )));
+        }
+        let groups: Vec<&str> = {
+            let mut g: Vec<&str> = set.trials.iter().map(|t| t.group.as_str()).collect();
+            g.sort();
+            g.dedup();
+            g
+        };
+        let group_of = |trial: usize| {
+            groups
+                .iter()
+                .position(|g| *g == set.trials[trial].group)
+                .unwrap_or(0)
+        };
+        let mut data = Data {
+            evaluator,
+            y: used.iter().map(|o| o.value).collect(),
+            sigma: used.iter().map(|o| o.sd.unwrap_or(Real::NAN)).collect(),
+            trial: used.iter().map(|o| o.trial).collect(),
+            group: used.iter().map(|o| group_of(o.trial)).collect(),
+            design,
+        };
+        if data.sigma.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+            // estimate per kind from the fullest model
+            let kinds: Vec<_> = used.iter().map(|o| o.kind).collect();
+            let known = data.sigma.clone();
+            data.sigma = vec![1.0; data.y.len()];
+            let full = data.fit(&data.all_available(), None)?;
+            let r = data.residuals(&full.0, &full.1)?;
+            for k in kinds.iter() {
+                let idx: Vec<usize> = (0..r.len()).filter(|&i| kinds[i] == *k).collect();
+                let rms = (idx.iter().map(|&i| r[i] * r[i]).sum::<Real>() / idx.len() as Real)
+                    .sqrt()
+                    .max(Real::MIN_POSITIVE);
+                for &i in &idx {
+                    data.sigma[i] = if known[i].is_finite() && known[i] > 0.0 {
+                        known[i]
+                    } else {
+                        rms
+                    };
+                }
+            }
+        }
+        Ok(data)
+    }
+
+    /// The fitted mechanisms of the model as it is: those it has whose
+    /// contributions the observations see.
+    fn base_free(&self, c: &Contributions) -> Vec<usize> {
+        (0..MECHANISMS.len())
+            .filter(|&m| {
+                let scale = m == column("segment_scaling").unwrap_or(usize::MAX);
+                (self.evaluator.present[m] > 0.0 || scale) && c.columns[m].iter().any(|v| *v != 0.0)
+            })
+            .collect()
+    }
+
+    /// Every mechanism the evaluator can compute.
+    fn all_available(&self) -> Vec<usize> {
+        (0..MECHANISMS.len())
+            .filter(|&m| self.evaluator.available[m])
+            .collect()
+    }
+
+    /// Residuals y − ŷ [SI] at amplitudes and offsets (exact, not
+    /// linearised).
+    pub fn residuals(&self, a: &[Real], offsets: &[Real]) -> Result<Vec<Real>, DiagnoseError> {
+        let c = self.evaluator.contributions(&self.design, offsets)?;
+        let p = self.evaluator.predict(&c, a);
+        Ok(self.y.iter().zip(p).map(|(y, p)| y - p).collect())
+    }
+
+    /// Fit the amplitudes of `free` (others at the model's values) and the
+    /// offsets, on the observations `mask` keeps (all if `None`).
+    /// Returns (amplitudes, offsets).
+    pub fn fit(
+        &self,
+        free: &[usize],
+        mask: Option<&[bool]>,
+    ) -> Result<(Vec<Real>, Vec<Real>), DiagnoseError> {
+        let n_off = self.design.offset_coordinates.len();
+        let mut a = self.evaluator.present.to_vec();
+        let mut offsets = vec![0.0; n_off];
+        let max_offset = Options::default().max_offset;
+        for _round in 0..4 {
+            let lin = Linear::at(self, &offsets)?;
+            let free_here: Vec<usize> = free
+                .iter()
+                .copied()
+                .filter(|&m| lin.c.columns[m].iter().any(|v| *v != 0.0))
+                .collect();
+            let (a_new, off_new) = lin.fit(self, &a, &free_here, mask, max_offset)?;
+            let moved = off_new
+                .iter()
+                .zip(&offsets)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, Real::max);
+            a = a_new;
+            offsets = off_new;
+            if moved < 1e-5 {
+                break;
+            }
+        }
+        Ok((a, offsets))
+    }
+
+    /// RMSE [SI] and RMS over σ of residuals `r` on the rows `keep`,
+    /// outliers left out: rows whose residual over σ lies more than
+    /// [`OUTLIER_SDS`] robust SDs (1.4826 MAD) from the median.
+    fn rms(&self, r: &[Real], keep: &dyn Fn(usize) -> bool) -> (Real, Real) {
+        let u: Vec<Real> = (0..r.len()).map(|i| r[i] / self.sigma[i]).collect();
+        let mut sorted = u.clone();
+        sorted.sort_by(Real::total_cmp);
+        let centre = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+        let limit = OUTLIER_SDS * score::robust_sd(&u);
+        let idx: Vec<usize> = (0..r.len())
+            .filter(|&i| keep(i) && (limit == 0.0 || (u[i] - centre).abs() <= limit))
+            .collect();
+        let n = idx.len().max(1) as Real;
+        let plain = (idx.iter().map(|&i| r[i] * r[i]).sum::<Real>() / n).sqrt();
+        let scaled = (idx
+            .iter()
+            .map(|&i| (r[i] / self.sigma[i]).powi(2))
+            .sum::<Real>()
+            / n)
+            .sqrt();
+        (plain, scaled)
+    }
+
+    /// [`Self::fitted`], with the shape of the passive muscle forces (the
+    /// tendon slack-length scale, golden-section search over
+    /// [`SLACK_RANGE`] of the cost of the fit linearised at the nominal
+    /// shape's offsets) fitted too when they are among `free`.
+    pub fn fitted_with_shape(&self, free: &[usize], folds: usize) -> Result<Fitted, DiagnoseError> {
+        let passive = column("muscle_passive").filter(|m| free.contains(m));
+        if passive.is_none() {
+            return self.fitted(free, folds);
+        }
+        let (a0, offsets) = self.fit(free, None)?;
+        let cost = |slack: Real| -> Result<Real, DiagnoseError> {
+            let data = self.with_slack(slack)?;
+            let lin = Linear::at(&data, &offsets)?;
+            let (a, o) = lin.fit(&data, &a0, free, None, Options::default().max_offset)?;
+            let p = lin.predict(&data, &a, &o);
+            Ok((0..p.len())
+                .map(|i| ((data.y[i] - p[i]) / data.sigma[i]).powi(2))
+                .sum())
+        };
+        let slack = golden_section(&cost, SLACK_RANGE, 1e-4)?;
+        let mut f = self.with_slack(slack)?.fitted(free, folds)?;
+        f.slack = slack;
+        Ok(f)
+    }
+
+    /// The same data with the passive muscle forces' slack scale `slack`.
+    fn with_slack(&self, slack: Real) -> Result<Data<'a>, DiagnoseError> {
+        let mut design = self.design.clone();
+        self.evaluator.set_slack(&mut design, slack)?;
+        Ok(Data {
+            evaluator: self.evaluator,
+            design,
+            y: self.y.clone(),
+            sigma: self.sigma.clone(),
+            trial: self.trial.clone(),
+            group: self.group.clone(),
+        })
+    }
+
+    /// Fit `free`, and score it on held-out trial groups.
+    pub fn fitted(&self, free: &[usize], folds: usize) -> Result<Fitted, DiagnoseError> {
+        let (a, offsets) = self.fit(free, None)?;
+        let r = self.residuals(&a, &offsets)?;
+        let (rmse, rmse_over_sigma) = self.rms(&r, &|_| true);
+        // held out: each fold's groups predicted from a fit to the rest,
+        // linearised at the full fit's offsets
+        let n_groups = self.group.iter().copied().max().map_or(0, |g| g + 1);
+        let k = folds.min(n_groups);
+        let mut held = vec![Real::NAN; r.len()];
+        if k >= 2 {
+            let lin = Linear::at(self, &offsets)?;
+            let free_here: Vec<usize> = free
+                .iter()
+                .copied()
+                .filter(|&m| lin.c.columns[m].iter().any(|v| *v != 0.0))
+                .collect();
+            for fold in 0..k {
+                let mask: Vec<bool> = self.group.iter().map(|g| g % k != fold).collect();
+                let (af, of) = lin.fit(
+                    self,
+                    &a,
+                    &free_here,
+                    Some(&mask),
+                    Options::default().max_offset,
+                )?;
+                let p = lin.predict(self, &af, &of);
+                for i in 0..r.len() {
+                    if !mask[i] {
+                        held[i] = self.y[i] - p[i];
+                    }
+                }
+            }
+        } else {
+            held.clone_from(&r);
+        }
+        let (heldout_rmse, heldout_rmse_over_sigma) = self.rms(&held, &|_| true);
+        Ok(Fitted {
+            amplitudes: a,
+            slack: self.design.slack,
+            offsets,
+            rmse,
+            rmse_over_sigma,
+            heldout_rmse,
+            heldout_rmse_over_sigma,
+        })
+    }
+}
+
+/// The predictions linearised in the offsets at δ₀: contributions there
+/// and their derivatives (central differences, 0.05°).
+struct Linear {
+    offsets: Vec<Real>,
+    c: Contributions,
+    dc: Vec<Contributions>,
+}
+
+/// Step of the offsets' central differences [rad].
+const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
+
+impl Linear {
+    fn at(data: &Data, offsets: &[Real]) -> Result<Self, DiagnoseError> {
+        let ev = data.evaluator;
+        let c = ev.contributions(&data.design, offsets)?;
+        let mut dc = Vec::with_capacity(offsets.len());
+        for k in 0..offsets.len() {
+            let mut plus = offsets.to_vec();
+            let mut minus = offsets.to_vec();
+            plus[k] += OFFSET_STEP;
+            minus[k] -= OFFSET_STEP;
+            let (p, m) = (
+                ev.contributions(&data.design, &plus)?,
+                ev.contributions(&data.design, &minus)?,
+            );
+            let diff = |a: &[Real], b: &[Real]| -> Vec<Real> {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (x - y) / (2.0 * OFFSET_STEP))
+                    .collect()
+            };
+            dc.push(Contributions {
+                model: diff(&p.model, &m.model),
+                columns: p
+                    .columns
+                    .iter()
+                    .zip(&m.columns)
+                    .map(|(x, y)| diff(x, y))
+                    .collect(),
+            });
+        }
+        Ok(Self {
+            offsets: offsets.to_vec(),
+            c,
+            dc,
+        })
+    }
+
+    /// ŷ(a, δ) ≈ ŷ(a, δ₀) + Σ_k ∂ŷ/∂δ_k (δ_k − δ₀,k).
+    fn predict(&self, data: &Data, a: &[Real], offsets: &[Real]) -> Vec<Real> {
+        let ev = data.evaluator;
+        let mut p = ev.predict(&self.c, a);
+        for (k, d) in self.dc.iter().enumerate() {
+            let step = offsets[k] - self.offsets[k];
+            if step != 0.0 {
+                for (pi, di) in p.iter_mut().zip(ev.predict(d, a)) {
+                    *pi += di * step;
+                }
+            }
+        }
+        p
+    }
+
+    /// Bounded least squares of the linearised model over the amplitudes
+    /// `free` and the offsets, on the rows `mask` keeps.
+    fn fit(
+        &self,
+        data: &Data,
+        a0: &[Real],
+        free: &[usize],
+        mask: Option<&[bool]>,
+        max_offset: Real,
+    ) -> Result<(Vec<Real>, Vec<Real>), DiagnoseError> {
+        let rows: Vec<usize> = (0..data.y.len())
+            .filter(|&i| mask.is_none_or(|m| m[i]))
+            .collect();
+        let n_off = self.offsets.len();
+        let problem = LinearProblem {
+            lin: self,
+            data,
+            a0,
+            free,
+            rows: &rows,
+        };
+        let mut start: Vec<Real> = free.iter().map(|&m| a0[m]).collect();
+        start.extend(
+            self.offsets
+                .iter()
+                .map(|o| o.clamp(-max_offset, max_offset)),
+        );
+        let mut lower = vec![-1e3; free.len()];
+        lower.extend(vec![-max_offset; n_off]);
+        let mut upper = vec![1e3; free.len()];
+        upper.extend(vec![max_offset; n_off]);
+        if start.is_empty() {
+            return Ok((a0.to_vec(), self.offsets.clone()));
+        }
+        let fit = digitus_fit::levenberg_marquardt(
+            &problem,
+            &start,
+            &lower,
+            &upper,
+            &digitus_fit::Options::default(),
+        )
+        .map_err(|e| DiagnoseError::Fit(e.to_string()))?;
+        let mut a = a0.to_vec();
+        for (j, &m) in free.iter().enumerate() {
+            a[m] = fit.parameters[j];
+        }
+        Ok((a, fit.parameters[free.len()..].to_vec()))
+    }
+}
+
+struct LinearProblem<'a> {
+    lin: &'a Linear,
+    data: &'a Data<'a>,
+    a0: &'a [Real],
+    free: &'a [usize],
+    rows: &'a [usize],
+}
+
+impl LinearProblem<'_> {
+    fn unpack(&self, p: &[Real]) -> (Vec<Real>, Vec<Real>) {
+        let mut a = self.a0.to_vec();
+        for (j, &m) in self.free.iter().enumerate() {
+            a[m] = p[j];
+        }
+        (a, p[self.free.len()..].to_vec())
+    }
+}
+
+impl digitus_fit::Problem for LinearProblem<'_> {
+    fn n_parameters(&self) -> usize {
+        self.free.len() + self.lin.offsets.len()
+    }
+    fn n_residuals(&self) -> usize {
+        self.rows.len()
+    }
+    fn evaluate(
+        &self,
+        p: &[Real],
+        r: &mut [Real],
+        jacobian: Option<&mut Mat<Real>>,
+    ) -> Result<(), String> {
+        let (a, off) = self.unpack(p);
+        let pred = self.lin.predict(self.data, &a, &off);
+        for (k, &i) in self.rows.iter().enumerate() {
+            r[k] = (pred[i] - self.data.y[i]) / self.data.sigma[i];
+        }
+        if let Some(j) = jacobian {
+            let ev = self.data.evaluator;
+            let steps: Vec<Real> = off
+                .iter()
+                .zip(&self.lin.offsets)
+                .map(|(x, y)| x - y)
+                .collect();
+            for (col, &m) in self.free.iter().enumerate() {
+                for (k, &i) in self.rows.iter().enumerate() {
+                    let mut v = self.lin.c.columns[m][i];
+                    for (d, s) in self.lin.dc.iter().zip(&steps) {
+                        v += d.columns[m][i] * s;
+                    }
+                    j[(k, col)] = v / self.data.sigma[i];
+                }
+            }
+            for (o, d) in self.lin.dc.iter().enumerate() {
+                let dp = ev.predict(d, &a);
+                for (k, &i) in self.rows.iter().enumerate() {
+                    j[(k, self.free.len() + o)] = dp[i] / self.data.sigma[i];
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Diagnose `model` against `set`.
+pub fn diagnose(
+    model: &Model,
+    set: &MeasurementSet,
+    options: &Options,
+) -> Result<Diagnosis, DiagnoseError> {
+    let evaluator = Evaluator::new(model)?;
+    let data = Data::new(&evaluator, set)?;
+    diagnose_data(&data, options)
+}
+
+/// Diagnose prepared data.
+pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, DiagnoseError> {
+    let ev = data.evaluator;
+    let c0 = ev.contributions(
+        &data.design,
+        &vec![0.0; data.design.offset_coordinates.len()],
+    )?;
+    let free = data.base_free(&c0);
+    let baseline = data.fitted(&free, options.folds)?;
+    let lin = Linear::at(data, &baseline.offsets)?;
+    let n = data.y.len();
+    // the noise model from the fullest model's residuals (standardised)
+    let mut full = free.clone();
+    for m in data.all_available() {
+        if !full.contains(&m) && lin.c.columns[m].iter().any(|v| *v != 0.0) {
+            full.push(m);
+        }
+    }
+    let (af, of) = lin.fit(data, &baseline.amplitudes, &full, None, options.max_offset)?;
+    let pf = lin.predict(data, &af, &of);
+    let trials = trial_runs(&data.trial);
+    let by_trial: Vec<Vec<Real>> = trials
+        .iter()
+        .map(|rows| {
+            rows.iter()
+                .map(|&i| (data.y[i] - pf[i]) / data.sigma[i])
+                .collect()
+        })
+        .collect();
+    let mut noise = score::estimate_noise(&by_trial);
+    if !(noise.sd.is_finite() && noise.sd > 0.0) {
+        // a perfect fit: the noise is at the SDs' scale or below
+        noise.sd = 1e-6;
+    }
+    if !(noise.tau.is_finite() && noise.tau >= 0.0) {
+        noise.tau = 0.0;
+    }
+    let lengths: Vec<usize> = trials.iter().map(|t| t.len()).collect();
+    let whitener = score::whiten(&noise, &lengths);
+    let order: Vec<usize> = trials.iter().flatten().copied().collect();
+    // whitened residual and sensitivities, rows in trial order
+    let pb = lin.predict(data, &baseline.amplitudes, &baseline.offsets);
+    let e_raw: Vec<Real> = order
+        .iter()
+        .map(|&i| (data.y[i] - pb[i]) / data.sigma[i])
+        .collect();
+    let e = whitener.apply(&e_raw);
+    // outliers downweighted (Huber), rows scaled by √w
+    let weights: Vec<Real> = score::huber_weights(&e, score::HUBER_C)
+        .iter()
+        .map(|w| w.sqrt())
+        .collect();
+    let e: Vec<Real> = e.iter().zip(&weights).map(|(x, w)| x * w).collect();
+    // free parameters' sensitivities
+    let mut x_cols: Vec<Vec<Real>> = free.iter().map(|&m| lin.c.columns[m].clone()).collect();
+    for d in &lin.dc {
+        x_cols.push(ev.predict(d, &baseline.amplitudes));
+    }
+    let mut screen = Screen {
+        order,
+        whitener,
+        weights,
+        x: Mat::zeros(0, 0),
+    };
+    screen.x = screen.matrix(data, &x_cols);
+    let x = &screen.x;
+    let library = mechanisms::library();
+    let candidates_idx: Vec<usize> = (0..MECHANISMS.len())
+        .filter(|&m| ev.available[m] && !free.contains(&m) && ev.present[m] == 0.0)
+        .collect();
+    let mut tests = Vec::new();
+    let mut z_perp = Vec::new();
+    for &m in &candidates_idx {
+        let z = screen.matrix(data, std::slice::from_ref(&lin.c.columns[m]));
+        let t = score::score_test(&e, x.as_ref(), z.as_ref());
+        z_perp.push(score::orthogonal_sensitivity(x.as_ref(), z.as_ref()));
+        tests.push(t);
+    }
+    // candidates the model has no computation for are listed undetectable
+    let detectable: Vec<usize> = (0..tests.len())
+        .filter(|&k| !tests[k].undetectable)
+        .collect();
+    let adjusted = score::holm(
+        &detectable
+            .iter()
+            .map(|&k| tests[k].p_value)
+            .collect::<Vec<_>>(),
+    );
+    let cos = score::cosine_matrix(&z_perp);
+    let mut out: Vec<Candidate> = Vec::new();
+    for (k, &m) in candidates_idx.iter().enumerate() {
+        let t = &tests[k];
+        let p = detectable
+            .iter()
+            .position(|&d| d == k)
+            .map_or(1.0, |d| adjusted[d]);
+        let ambiguous: Vec<usize> = (0..candidates_idx.len())
+            .filter(|&j| {
+                j != k
+                    && !t.undetectable
+                    && !tests[j].undetectable
+                    && cos[k][j] > options.collinearity
+            })
+            .collect();
+        let name = MECHANISMS[m];
+        out.push(Candidate {
+            mechanism: name.into(),
+            statistic: t.statistic,
+            dof: t.dof,
+            p_value: p,
+            explained_share: t.explained_share,
+            predicted_rmse_over_sigma: t.predicted_rmse * noise_scale(&noise),
+            undetectable: t.undetectable,
+            ambiguous_with: ambiguous
+                .iter()
+                .map(|&j| MECHANISMS[candidates_idx[j]].to_string())
+                .collect(),
+            separate_by: ambiguous
+                .iter()
+                .filter_map(|&j| separation(&library, name, MECHANISMS[candidates_idx[j]]))
+                .collect(),
+            confirmed: None,
+        });
+    }
+    // mechanisms of the library that this design or model cannot screen
+    for mech in &library {
+        if !out.iter().any(|c| c.mechanism == mech.name)
+            && !free.iter().any(|&m| MECHANISMS[m] == mech.name)
+            && column(mech.name).is_none_or(|m| ev.present[m] == 0.0)
+        {
+            out.push(Candidate {
+                mechanism: mech.name.into(),
+                statistic: 0.0,
+                dof: 0,
+                p_value: 1.0,
+                explained_share: 0.0,
+                predicted_rmse_over_sigma: baseline.rmse_over_sigma,
+                undetectable: true,
+                ambiguous_with: Vec::new(),
+                separate_by: Vec::new(),
+                confirmed: None,
+            });
+        }
+    }
+    out.sort_by(|a, b| b.statistic.total_cmp(&a.statistic));
+    for c in out.iter_mut().take(options.confirm) {
+        if c.undetectable {
+            continue;
+        }
+        if let Some(m) = column(&c.mechanism) {
+            let mut with = free.clone();
+            with.push(m);
+            c.confirmed = Some(data.fitted_with_shape(&with, options.folds)?);
+        }
+    }
+    let verdict = match out.first() {
+        Some(best) if !best.undetectable && best.p_value < options.alpha => Verdict::Missing {
+            mechanism: best.mechanism.clone(),
+            ambiguous_with: best.ambiguous_with.clone(),
+        },
+        _ => Verdict::NoMissingEffect,
+    };
+    Ok(Diagnosis {
+        n,
+        offset_coordinates: data.design.offset_names.clone(),
+        baseline,
+        noise,
+        candidates: out,
+        verdict,
+        screen,
+    })
+}
+
+/// The screening's whitening: rows in trial order, the noise model's
+/// whitener, the Huber weights, and the free parameters' sensitivities.
+#[derive(Clone, Debug)]
+pub struct Screen {
+    order: Vec<usize>,
+    whitener: score::Whitener,
+    weights: Vec<Real>,
+    x: Mat<Real>,
+}
+
+impl Screen {
+    /// Columns (per observation, SI) whitened: divided by σ, in trial
+    /// order, through the whitener, scaled by √w.
+    fn matrix(&self, data: &Data, cols: &[Vec<Real>]) -> Mat<Real> {
+        let n = self.order.len();
+        let mut m = Mat::<Real>::zeros(n, cols.len());
+        for (j, col) in cols.iter().enumerate() {
+            for (k, &i) in self.order.iter().enumerate() {
+                m[(k, j)] = col[i] / data.sigma[i];
+            }
+        }
+        let mut w = self.whitener.apply_columns(m.as_ref());
+        for k in 0..n {
+            for j in 0..cols.len() {
+                w[(k, j)] *= self.weights[k];
+            }
+        }
+        w
+    }
+}
+
+/// Non-centrality λ = |Z⊥|² of an effect (its contribution per
+/// observation, SI) on the diagnosis' design: how far it stands out of the
+/// noise once the free parameters have absorbed what they can. Detectable
+/// at α = 0.05 with near certainty from λ ≈ 30 (one degree of freedom).
+pub fn noncentrality(data: &Data, d: &Diagnosis, effect: &[Real]) -> Result<Real, DiagnoseError> {
+    if effect.len() != data.y.len() {
+        return Err(DiagnoseError::Data(format!(
+            "an effect needs one value per observation ({}), got {}",
+            data.y.len(),
+            effect.len()
+        )));
+    }
+    let z = d.screen.matrix(data, &[effect.to_vec()]);
+    Ok(score::noncentrality(
+        d.screen.x.as_ref(),
+        z.as_ref(),
+        &[1.0],
+    ))
+}
+
+/// Residuals farther than this many robust SDs from the median are
+/// outliers, left out of the RMSEs (the noise model's estimate excludes
+/// them alike).
+pub const OUTLIER_SDS: Real = 5.0;
+
+/// Range of the fitted tendon slack-length scale: ±5 %, beyond the ±2 %
+/// by which a subject's slack lengths plausibly differ from the model's
+/// (seed 002 fits them to passive torques within a few per cent).
+pub const SLACK_RANGE: [Real; 2] = [0.95, 1.05];
+
+/// Minimise `f` over `[lo, hi]` by golden-section search to `tol`.
+fn golden_section(
+    f: &dyn Fn(Real) -> Result<Real, DiagnoseError>,
+    [mut lo, mut hi]: [Real; 2],
+    tol: Real,
+) -> Result<Real, DiagnoseError> {
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (f(x1)?, f(x2)?);
+    while hi - lo > tol {
+        if f1 < f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - g * (hi - lo);
+            f1 = f(x1)?;
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + g * (hi - lo);
+            f2 = f(x2)?;
+        }
+    }
+    Ok(0.5 * (lo + hi))
+}
+
+/// The marginal SD of the noise model in units of σ (√(τ² + s²)).
+fn noise_scale(noise: &score::NoiseModel) -> Real {
+    (noise.tau * noise.tau + noise.sd * noise.sd).sqrt()
+}
+
+/// Observation indices per trial, in measurement order.
+fn trial_runs(trial: &[usize]) -> Vec<Vec<usize>> {
+    let mut ids: Vec<usize> = trial.to_vec();
+    ids.sort();
+    ids.dedup();
+    ids.iter()
+        .map(|t| (0..trial.len()).filter(|&i| trial[i] == *t).collect())
+        .collect()
+}
+
+/// What separates two ambiguous mechanisms: an input one depends on and
+/// the other not.
+fn separation(library: &[Mechanism], a: &str, b: &str) -> Option<String> {
+    let get = |n: &str| library.iter().find(|m| m.name == n);
+    let (ma, mb) = (get(a)?, get(b)?);
+    ma.depends_on
+        .iter()
+        .chain(mb.depends_on)
+        .find(|x| !(ma.depends_on.contains(x) && mb.depends_on.contains(x)))
+        .map(|x| format!("vary the {x} to separate {a} from {b}"))
+}

@@ -1,0 +1,593 @@
+//! Predictions of observations by a model, split into the contributions
+//! of its mechanisms.
+//!
+//! Passive and joint torques are sums of generalised forces at rest,
+//! `τ_c(q) = Σ_m a_m F_m,c(q)`, one term per mechanism m at amplitude a_m
+//! (1 = nominal): gravity `F = −b(q, 0, g)` (the bias force of inverse
+//! dynamics at rest), the intrinsic passive joint structures and the
+//! muscles' passive forces through their moment arms (each from the model
+//! with only that mechanism on), the skin webs in closed form. Moment arms
+//! are the model's, `r = −∂L/∂q`, with the switches as linear blends
+//! around it: `r(a) = r_model + Σ_m (a_m − a_m,model) (r_m,on − r_m,off)`,
+//! and the segments' size error as a common scale `(1 + s) r`.
+//!
+//! Postures are the observations' `q.<coordinate>` columns (others at the
+//! model's defaults) plus the fitted joint-angle offsets δ: every
+//! prediction is taken at `q + δ`.
+
+use crate::measure::{Kind, MeasurementSet};
+use crate::mechanisms::SKIN_STIFFNESS;
+use digitus_math::Real;
+use digitus_model::{CompiledModel, Model};
+use digitus_model::{ForearmOrientation, Gravity, MechanismKind, MusclePassive};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Errors of prediction.
+#[derive(Debug, thiserror::Error)]
+pub enum PredictError {
+    /// An observation names something the model does not have.
+    #[error("{file}:{line}: {message}")]
+    Unknown {
+        /// Measurement file.
+        file: String,
+        /// Line.
+        line: usize,
+        /// What is unknown and what the model has.
+        message: String,
+    },
+    /// The model cannot be built or evaluated.
+    #[error("{0}")]
+    Model(String),
+}
+
+/// The mechanisms a prediction is split into, in column order.
+pub const MECHANISMS: [&str; 7] = [
+    "gravity",
+    "intrinsic_passive",
+    "muscle_passive",
+    "skin_ligaments",
+    "wrapping",
+    "lumbrical_origin",
+    "segment_scaling",
+];
+
+/// Index of a mechanism in [`MECHANISMS`].
+pub fn column(name: &str) -> Option<usize> {
+    MECHANISMS.iter().position(|m| *m == name)
+}
+
+/// One observation resolved against the model.
+#[derive(Clone, Debug)]
+struct Row {
+    kind: Kind,
+    coordinate: usize,
+    muscle: Option<usize>,
+    posture: usize,
+}
+
+/// A measurement set resolved against a model: coordinate and muscle
+/// indices, the distinct postures.
+#[derive(Clone, Debug)]
+pub struct Design {
+    rows: Vec<Row>,
+    /// Distinct postures [rad] with their forearm orientation and the
+    /// coordinates they list (only those get the offsets: the others sit
+    /// at the model's defaults, not measured).
+    postures: Vec<(Vec<Real>, Option<ForearmOrientation>, Vec<usize>)>,
+    /// Coordinates that appear in the postures: those that get offsets.
+    pub offset_coordinates: Vec<usize>,
+    /// The muscles' passive forces restricted to the muscles that cross a
+    /// coordinate whose torque is observed, their tendon slack lengths
+    /// scaled by `slack`.
+    muscle_passive: Option<CompiledModel>,
+    /// The slack-length scale of `muscle_passive`.
+    pub slack: Real,
+    torque_coordinates: Vec<usize>,
+    /// Their names.
+    pub offset_names: Vec<String>,
+}
+
+impl Design {
+    /// Number of observations.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+    /// True if there are none.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+}
+
+/// Every observation's prediction split by mechanism.
+#[derive(Clone, Debug)]
+pub struct Contributions {
+    /// The model as it is (its own mechanisms at nominal).
+    pub model: Vec<Real>,
+    /// Per mechanism of [`MECHANISMS`]: ∂prediction/∂amplitude.
+    pub columns: Vec<Vec<Real>>,
+}
+
+/// A model prepared for predictions: variants with one mechanism each.
+pub struct Evaluator {
+    model: CompiledModel,
+    /// Only the intrinsic passive mechanisms on (those the model has).
+    intrinsic: Option<CompiledModel>,
+    /// Only the muscles' passive forces on (every muscle with a Hill
+    /// model), not compiled: each design restricts it to its muscles.
+    muscle_passive: Option<Model>,
+    /// Wrapping switched the other way.
+    wrap_switched: Option<CompiledModel>,
+    /// Amplitudes of the model as it is, per mechanism of [`MECHANISMS`].
+    pub present: [Real; MECHANISMS.len()],
+    /// Which mechanisms this model can compute.
+    pub available: [bool; MECHANISMS.len()],
+    gravity_on: bool,
+    skin: Vec<[usize; 2]>,
+    abd_sign: Vec<Real>,
+}
+
+fn intrinsic_kind(k: &MechanismKind) -> bool {
+    matches!(
+        k,
+        MechanismKind::Bushing(_)
+            | MechanismKind::JointExponential(_)
+            | MechanismKind::JointViscoelastic(_)
+            | MechanismKind::CoordinateLimit(_)
+    )
+}
+
+/// A variant of `model` with only the mechanisms `keep` accepts among the
+/// force mechanisms (couplings and wrapping as they are), or `None` if
+/// none is accepted.
+fn only(model: &Model, keep: &dyn Fn(&MechanismKind) -> bool) -> Option<Model> {
+    let mut m = model.clone();
+    let mut any = false;
+    for x in &mut m.mechanisms {
+        match x.kind {
+            MechanismKind::CoordinateCoupling(_) | MechanismKind::Wrapping(_) => {}
+            ref k => {
+                x.enabled = keep(k);
+                any |= x.enabled;
+            }
+        }
+    }
+    any.then_some(m)
+}
+
+impl Evaluator {
+    /// Prepare `model`: compile it and its one-mechanism variants.
+    pub fn new(model: &Model) -> Result<Self, PredictError> {
+        let err = |e: digitus_model::ModelError| PredictError::Model(e.to_string());
+        let compiled = model.compile().map_err(err)?;
+        let enabled = |f: &dyn Fn(&MechanismKind) -> bool| {
+            model.mechanisms.iter().any(|m| m.enabled && f(&m.kind))
+        };
+        let has = |f: &dyn Fn(&MechanismKind) -> bool| model.mechanisms.iter().any(|m| f(&m.kind));
+        let gravity_on = enabled(&|k| matches!(k, MechanismKind::Gravity(_)));
+        let intrinsic = only(model, &|k| intrinsic_kind(k))
+            .map(|m| m.compile())
+            .transpose()
+            .map_err(err)?;
+        // the muscles' passive forces: the model's mechanism, or one for
+        // every muscle with a Hill model
+        let mut with_passive = model.clone();
+        if !has(&|k| matches!(k, MechanismKind::MusclePassive(_))) {
+            with_passive.mechanisms.push(digitus_model::Mechanism {
+                name: "muscle_passive".into(),
+                enabled: true,
+                kind: MechanismKind::MusclePassive(MusclePassive {
+                    muscles: Vec::new(),
+                    length_dependent: true,
+                    reference: Vec::new(),
+                }),
+            });
+        }
+        let any_hill = model.muscles.iter().any(|m| m.hill.is_some());
+        let muscle_passive = if any_hill {
+            only(
+                &with_passive,
+                &|k| matches!(k, MechanismKind::MusclePassive(p) if p.length_dependent),
+            )
+        } else {
+            None
+        };
+        let wrapping = model
+            .mechanisms
+            .iter()
+            .find(|m| matches!(m.kind, MechanismKind::Wrapping(_)));
+        let wrap_switched = match wrapping {
+            Some(w) => {
+                let mut m = model.clone();
+                m.set_enabled(&w.name.clone(), !w.enabled).map_err(err)?;
+                Some(m.compile().map_err(err)?)
+            }
+            None => None,
+        };
+        let wrap_on = wrapping.is_none_or(|w| w.enabled) && !model.obstacles.is_empty();
+        let lumbricals = model.muscles.iter().any(|m| m.origin_on.is_some());
+        // skin webs between adjacent fingers' MCP abduction (radial
+        // positive: digitus' mcp4/5 abduct ulnar)
+        let sk = &compiled.skeleton;
+        let abd: Vec<Option<usize>> = (2..=5)
+            .map(|n| sk.coordinate(&format!("mcp{n}_abd")).map(|c| c.index()))
+            .collect();
+        let mut skin = Vec::new();
+        for w in abd.windows(2) {
+            if let [Some(a), Some(b)] = w {
+                skin.push([*a, *b]);
+            }
+        }
+        let mut abd_sign = vec![0.0; sk.n_coordinates()];
+        for (k, c) in abd.iter().enumerate() {
+            if let Some(c) = c {
+                abd_sign[*c] = if k < 2 { 1.0 } else { -1.0 };
+            }
+        }
+        let intrinsic_on = enabled(&|k| intrinsic_kind(k));
+        let passive_on =
+            enabled(&|k| matches!(k, MechanismKind::MusclePassive(p) if p.length_dependent));
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        Ok(Self {
+            present: [
+                flag(gravity_on),
+                flag(intrinsic_on),
+                flag(passive_on),
+                0.0,
+                flag(wrap_on),
+                flag(lumbricals),
+                0.0,
+            ],
+            available: [
+                true,
+                intrinsic.is_some(),
+                muscle_passive.is_some(),
+                !skin.is_empty(),
+                wrap_switched.is_some(),
+                lumbricals,
+                true,
+            ],
+            model: compiled,
+            intrinsic,
+            muscle_passive,
+            wrap_switched,
+            gravity_on,
+            skin,
+            abd_sign,
+        })
+    }
+
+    /// The compiled model.
+    pub fn compiled(&self) -> &CompiledModel {
+        &self.model
+    }
+
+    /// Resolve a measurement set's names against the model.
+    pub fn design(&self, set: &MeasurementSet) -> Result<Design, PredictError> {
+        let sk = &self.model.skeleton;
+        let names: Vec<&str> = sk.coordinates().iter().map(|c| c.name.as_str()).collect();
+        let mut index: HashMap<Vec<u64>, usize> = HashMap::new();
+        let mut postures = Vec::new();
+        let mut rows = Vec::new();
+        let mut offsets: Vec<usize> = Vec::new();
+        for o in set.observations.iter().filter(|o| !o.masked) {
+            let unknown = |message: String| PredictError::Unknown {
+                file: o.file.clone(),
+                line: o.line,
+                message,
+            };
+            let coord_index = |name: &str| {
+                sk.coordinate(name).map(|c| c.index()).ok_or_else(|| {
+                    unknown(format!(
+                        "unknown coordinate '{name}' {}",
+                        digitus_model::suggestion(name, &names)
+                    ))
+                })
+            };
+            let coordinate = match &o.coordinate {
+                Some(c) => coord_index(c)?,
+                None => return Err(unknown("the observation names no coordinate".into())),
+            };
+            let muscle = match (&o.kind, &o.muscle) {
+                (Kind::MomentArm | Kind::TendonExcursion, Some(m)) => {
+                    Some(self.model.muscle(m).map_err(unknown)?)
+                }
+                (Kind::MomentArm | Kind::TendonExcursion, None) => {
+                    return Err(unknown("a moment arm needs a muscle".into()));
+                }
+                (Kind::PassiveTorque | Kind::JointTorque, _) => None,
+                (k, _) => {
+                    return Err(unknown(format!(
+                        "'{}' observations are not predicted yet (moment_arm and passive_torque are)",
+                        k.name()
+                    )));
+                }
+            };
+            let mut q = sk.default_q();
+            let mut listed = Vec::with_capacity(o.posture.len());
+            for (name, v) in &o.posture {
+                let c = coord_index(name)?;
+                q[c] = *v;
+                listed.push(c);
+                if !offsets.contains(&c) {
+                    offsets.push(c);
+                }
+            }
+            listed.sort();
+            let forearm = set.trials[o.trial]
+                .forearm
+                .as_deref()
+                .map(|f| {
+                    ForearmOrientation::parse(f).ok_or_else(|| {
+                        unknown(format!(
+                            "trial '{}': forearm '{f}' is not pronated, supinated or neutral",
+                            set.trials[o.trial].id
+                        ))
+                    })
+                })
+                .transpose()?;
+            let mut key: Vec<u64> = q.iter().map(|v| v.to_bits()).collect();
+            key.push(forearm.map_or(9, |f| f as u64));
+            key.extend(listed.iter().map(|&c| c as u64));
+            let p = *index.entry(key).or_insert_with(|| {
+                postures.push((q.clone(), forearm, listed));
+                postures.len() - 1
+            });
+            rows.push(Row {
+                kind: o.kind,
+                coordinate,
+                muscle,
+                posture: p,
+            });
+        }
+        offsets.sort();
+        let mut torque_coordinates: Vec<usize> = rows
+            .iter()
+            .filter(|r| r.muscle.is_none())
+            .map(|r| r.coordinate)
+            .collect();
+        torque_coordinates.sort();
+        torque_coordinates.dedup();
+        let mut design = Design {
+            rows,
+            postures,
+            offset_names: offsets.iter().map(|&c| names[c].to_string()).collect(),
+            offset_coordinates: offsets,
+            muscle_passive: None,
+            slack: 1.0,
+            torque_coordinates,
+        };
+        self.set_slack(&mut design, 1.0)?;
+        Ok(design)
+    }
+
+    /// Recompile `design`'s passive muscle forces with the tendon slack
+    /// lengths scaled by `slack` (the mechanism's shape parameter).
+    pub fn set_slack(&self, design: &mut Design, slack: Real) -> Result<(), PredictError> {
+        design.slack = slack;
+        design.muscle_passive = None;
+        let Some(template) = &self.muscle_passive else {
+            return Ok(());
+        };
+        if design.torque_coordinates.is_empty() {
+            return Ok(());
+        }
+        let crossing: Vec<String> = (0..self.model.muscles.len())
+            .filter(|&m| {
+                self.model
+                    .crossed_coordinates(m)
+                    .iter()
+                    .any(|c| design.torque_coordinates.contains(&c.index()))
+            })
+            .map(|m| self.model.muscles[m].name.clone())
+            .collect();
+        if crossing.is_empty() {
+            return Ok(());
+        }
+        let mut variant = template.clone();
+        for x in &mut variant.mechanisms {
+            if let MechanismKind::MusclePassive(p) = &mut x.kind {
+                p.muscles.clone_from(&crossing);
+            }
+        }
+        for m in &mut variant.muscles {
+            if let Some(h) = &mut m.hill {
+                h.tendon_slack_length *= slack;
+            }
+        }
+        design.muscle_passive = Some(
+            variant
+                .compile()
+                .map_err(|e| PredictError::Model(e.to_string()))?,
+        );
+        Ok(())
+    }
+
+    /// Gravity in the forearm frame for a trial held `forearm` [m/s²]: its
+    /// orientation, else the model's own gravity, else palm down.
+    fn gravity(&self, forearm: Option<ForearmOrientation>) -> digitus_math::Vec3 {
+        match forearm {
+            Some(f) => Gravity::Forearm(f).vector(),
+            None if self.gravity_on => self.model.gravity,
+            None => Gravity::Forearm(ForearmOrientation::Pronated).vector(),
+        }
+    }
+
+    /// Every observation's contributions at the postures shifted by
+    /// `offsets` (one per [`Design::offset_coordinates`], rad).
+    pub fn contributions(
+        &self,
+        design: &Design,
+        offsets: &[Real],
+    ) -> Result<Contributions, PredictError> {
+        let n_m = MECHANISMS.len();
+        // per posture: torques per mechanism (n_coords each), and the
+        // moment arms of the muscles asked for
+        let need_torque: Vec<bool> = (0..design.postures.len())
+            .map(|p| {
+                design.rows.iter().any(|r| {
+                    r.posture == p && matches!(r.kind, Kind::PassiveTorque | Kind::JointTorque)
+                })
+            })
+            .collect();
+        let mut muscles_at: Vec<Vec<usize>> = vec![Vec::new(); design.postures.len()];
+        for r in &design.rows {
+            if let Some(m) = r.muscle
+                && !muscles_at[r.posture].contains(&m)
+            {
+                muscles_at[r.posture].push(m);
+            }
+        }
+        let per_posture: Vec<Result<PostureValues, String>> = design
+            .postures
+            .par_iter()
+            .enumerate()
+            .map(|(p, (q0, forearm, listed))| {
+                let mut q = q0.clone();
+                for (c, d) in design.offset_coordinates.iter().zip(offsets) {
+                    if listed.contains(c) {
+                        q[*c] += d;
+                    }
+                }
+                self.at(design, &q, *forearm, need_torque[p], &muscles_at[p])
+            })
+            .collect();
+        let values: Vec<PostureValues> = per_posture
+            .into_iter()
+            .collect::<Result<_, _>>()
+            .map_err(PredictError::Model)?;
+        let mut model = Vec::with_capacity(design.len());
+        let mut columns = vec![Vec::with_capacity(design.len()); n_m];
+        for r in &design.rows {
+            let v = &values[r.posture];
+            let mut col = [0.0; MECHANISMS.len()];
+            match r.muscle {
+                None => {
+                    for (m, t) in v.torque.iter().enumerate() {
+                        col[m] = t.as_ref().map_or(0.0, |t| t[r.coordinate]);
+                    }
+                    model.push((0..n_m).map(|m| self.present[m] * col[m]).sum());
+                }
+                Some(mu) => {
+                    let a = &v.arms[v.muscles.iter().position(|x| *x == mu).unwrap_or(0)];
+                    let r_model = a.model[r.coordinate];
+                    let sign = |present: Real| if present > 0.0 { 1.0 } else { -1.0 };
+                    // on minus off, whichever the model has
+                    col[column_of("wrapping")] = a.wrap_switched.as_ref().map_or(0.0, |s| {
+                        sign(self.present[column_of("wrapping")]) * (r_model - s[r.coordinate])
+                    });
+                    col[column_of("lumbrical_origin")] =
+                        a.held.as_ref().map_or(0.0, |h| r_model - h[r.coordinate]);
+                    col[column_of("segment_scaling")] = r_model;
+                    model.push(r_model);
+                }
+            }
+            for m in 0..n_m {
+                columns[m].push(col[m]);
+            }
+        }
+        Ok(Contributions { model, columns })
+    }
+
+    /// The values at one posture.
+    fn at(
+        &self,
+        design: &Design,
+        q: &[Real],
+        forearm: Option<ForearmOrientation>,
+        torque: bool,
+        muscles: &[usize],
+    ) -> Result<PostureValues, String> {
+        let sk = &self.model.skeleton;
+        let poses = sk.poses(q).map_err(|e| e.to_string())?;
+        let zeros = vec![0.0; sk.n_coordinates()];
+        let mut out = PostureValues {
+            torque: vec![None; MECHANISMS.len()],
+            muscles: muscles.to_vec(),
+            arms: Vec::new(),
+        };
+        if torque {
+            let g = self.gravity(forearm);
+            let b = sk
+                .bias_forces(&poses, &zeros, &g)
+                .map_err(|e| e.to_string())?;
+            out.torque[column_of("gravity")] = Some(b.iter().map(|x| -x).collect());
+            for (name, variant) in [
+                ("intrinsic_passive", &self.intrinsic),
+                ("muscle_passive", &design.muscle_passive),
+            ] {
+                if let Some(cm) = variant {
+                    out.torque[column_of(name)] =
+                        Some(cm.passive_forces(q, &zeros).map_err(|e| e.to_string())?);
+                }
+            }
+            if !self.skin.is_empty() {
+                let mut t = zeros.clone();
+                for [a, b] in &self.skin {
+                    // radial angles φ = sign q; spread s = φ_a − φ_b
+                    let spread =
+                        self.abd_sign[*a] * poses.q()[*a] - self.abd_sign[*b] * poses.q()[*b];
+                    let f = SKIN_STIFFNESS * spread.max(0.0);
+                    t[*a] -= self.abd_sign[*a] * f;
+                    t[*b] += self.abd_sign[*b] * f;
+                }
+                out.torque[column_of("skin_ligaments")] = Some(t);
+            }
+        }
+        for &m in muscles {
+            let geo = |cm: &CompiledModel, held: bool| -> Result<Vec<Real>, String> {
+                let poses = cm.skeleton.poses(q).map_err(|e| e.to_string())?;
+                let g = if held {
+                    cm.muscle_geometry_origin_held(&poses, m)
+                } else {
+                    cm.muscle_geometry(&poses, m)
+                };
+                g.map(|g| g.moment_arms).map_err(|e| e.to_string())
+            };
+            let held = self.model.muscles[m].origin_on.is_some();
+            out.arms.push(Arms {
+                model: geo(&self.model, false)?,
+                wrap_switched: self
+                    .wrap_switched
+                    .as_ref()
+                    .map(|cm| geo(cm, false))
+                    .transpose()?,
+                held: held.then(|| geo(&self.model, true)).transpose()?,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Predictions for amplitudes `a` (per mechanism of [`MECHANISMS`]):
+    /// `model + Σ (a_m − present_m) column_m`.
+    pub fn predict(&self, c: &Contributions, a: &[Real]) -> Vec<Real> {
+        (0..c.model.len())
+            .map(|i| {
+                c.model[i]
+                    + (0..MECHANISMS.len())
+                        .map(|m| (a[m] - self.present[m]) * c.columns[m][i])
+                        .sum::<Real>()
+            })
+            .collect()
+    }
+}
+
+fn column_of(name: &str) -> usize {
+    column(name).unwrap_or(0)
+}
+
+/// Values at one posture.
+#[derive(Clone, Debug)]
+struct PostureValues {
+    torque: Vec<Option<Vec<Real>>>,
+    muscles: Vec<usize>,
+    arms: Vec<Arms>,
+}
+
+/// Moment arms of one muscle at one posture [m], per coordinate.
+#[derive(Clone, Debug)]
+struct Arms {
+    model: Vec<Real>,
+    wrap_switched: Option<Vec<Real>>,
+    held: Option<Vec<Real>>,
+}

@@ -1,0 +1,526 @@
+//! Measurement sets from a truth model with a hidden mechanism.
+//!
+//! The truth is the base model with perturbed nuisance parameters (hand
+//! size ±5 %, hence every segment length; muscle strength ±10 %, which
+//! scales the passive muscle forces; joint-angle offsets ±3°), plus one
+//! hidden mechanism (or none) at an amplitude drawn from its prior, its
+//! shape not at the nominal value where it has one (the tendon slack
+//! lengths ±2 % for the passive muscle forces). Noise per trial (in
+//! measurement order): a per-trial offset (SD τ), AR(1) noise (ρ, SD s),
+//! and outliers (a share of rows off by 6-10 total SDs); the channel's SD
+//! is the total √(τ² + s²).
+
+use crate::measure::{Channel, Kind, MeasurementSet, Observation, Trial};
+use crate::predict::{Evaluator, MECHANISMS, column};
+use digitus_math::Real;
+use digitus_model::MechanismKind;
+use digitus_model::Model;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::collections::BTreeMap;
+
+/// An experiment design.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Experiment {
+    /// Passive index MCP, PIP and DIP torques, the MCP swept at each wrist
+    /// angle in each forearm orientation (one trial per sweep).
+    PassiveGrid {
+        /// Forearm orientations (`pronated`, `supinated`, `neutral`).
+        forearms: Vec<String>,
+        /// Wrist flexion angles [deg].
+        wrist_deg: Vec<Real>,
+        /// MCP flexion angles of a sweep [deg].
+        mcp_deg: Vec<Real>,
+    },
+    /// Passive MCP abduction torques of fingers 2-5, each finger's
+    /// abduction swept with the others straight (one trial per finger and
+    /// forearm).
+    AbductionSweeps {
+        /// Forearm orientations.
+        forearms: Vec<String>,
+        /// Abduction angles of a sweep [deg].
+        abd_deg: Vec<Real>,
+    },
+    /// Moment arms of the index muscles over MCP, PIP and DIP flexion
+    /// sweeps (one trial per muscle and joint).
+    MomentArmSweeps {
+        /// Sweep angles as fractions of each joint's range.
+        steps: usize,
+    },
+}
+
+impl Experiment {
+    /// The wrist × MCP grid in three orientations (the main design).
+    pub fn passive_grid() -> Self {
+        Experiment::PassiveGrid {
+            forearms: vec!["pronated".into(), "supinated".into(), "neutral".into()],
+            wrist_deg: vec![-50.0, -25.0, 0.0, 25.0, 50.0],
+            mcp_deg: (0..12).map(|k| -20.0 + 10.0 * k as Real).collect(),
+        }
+    }
+    /// A short name.
+    pub fn name(&self) -> String {
+        match self {
+            Experiment::PassiveGrid {
+                forearms,
+                wrist_deg,
+                ..
+            } => format!(
+                "passive torques, {} wrist angle(s), {} orientation(s)",
+                wrist_deg.len(),
+                forearms.len()
+            ),
+            Experiment::AbductionSweeps { forearms, .. } => {
+                format!("abduction torques, {} orientation(s)", forearms.len())
+            }
+            Experiment::MomentArmSweeps { .. } => "moment-arm sweeps".into(),
+        }
+    }
+}
+
+/// Noise of a synthetic set.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Noise {
+    /// Total SD of a passive torque [N m].
+    pub torque_sd: Real,
+    /// Total SD of a moment arm [m].
+    pub moment_arm_sd: Real,
+    /// Share of the variance in the per-trial offset, τ²/(τ² + s²).
+    pub offset_share: Real,
+    /// AR(1) coefficient within a trial.
+    pub rho: Real,
+    /// Share of outlier rows.
+    pub outliers: Real,
+}
+
+impl Default for Noise {
+    /// 2 mN m and 0.2 mm (a torque sensor's and a tendon-excursion rig's
+    /// resolution, of the order of seed 002's and An 1983's scatter), 20 %
+    /// of the variance per trial, ρ = 0.5, 1 % outliers.
+    fn default() -> Self {
+        Self {
+            torque_sd: 0.002,
+            moment_arm_sd: 0.2e-3,
+            offset_share: 0.2,
+            rho: 0.5,
+            outliers: 0.01,
+        }
+    }
+}
+
+/// What to generate.
+#[derive(Clone, Debug)]
+pub struct Spec {
+    /// The design.
+    pub experiment: Experiment,
+    /// The hidden mechanism (a name of [`MECHANISMS`]) or none.
+    pub hidden: Option<String>,
+    /// Its amplitude; `None`: drawn from its prior.
+    pub amplitude: Option<Real>,
+    /// Noise.
+    pub noise: Noise,
+    /// Nuisance perturbations on (hand size, strength, offsets).
+    pub nuisance: bool,
+    /// Random seed.
+    pub seed: u64,
+}
+
+/// What the truth was.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Truth {
+    /// Hidden mechanism.
+    pub hidden: Option<String>,
+    /// Its amplitude.
+    pub amplitude: Real,
+    /// Hand-size factor.
+    pub size: Real,
+    /// Strength factor.
+    pub strength: Real,
+    /// Slack-length factor of the passive muscle forces.
+    pub slack: Real,
+    /// Joint-angle offsets [deg] per coordinate.
+    pub offsets_deg: BTreeMap<String, Real>,
+    /// The noise-free values of the hidden mechanism's contribution, per
+    /// observation (SI): for the non-centrality of the design.
+    pub hidden_contribution: Vec<Real>,
+}
+
+/// Errors of generation.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    /// Unknown mechanism.
+    #[error("unknown mechanism '{0}': the generator can hide {1}")]
+    Unknown(String, String),
+    /// The model failed.
+    #[error("{0}")]
+    Model(String),
+}
+
+/// The mechanisms the generator can hide in a design.
+pub fn hideable(experiment: &Experiment) -> Vec<&'static str> {
+    match experiment {
+        Experiment::PassiveGrid { .. } | Experiment::AbductionSweeps { .. } => {
+            vec![
+                "gravity",
+                "intrinsic_passive",
+                "muscle_passive",
+                "skin_ligaments",
+            ]
+        }
+        Experiment::MomentArmSweeps { .. } => vec!["wrapping"],
+    }
+}
+
+/// The base model a design's study diagnoses: `model` with the
+/// mechanisms the design can hide switched off.
+pub fn base_model(model: &Model, experiment: &Experiment) -> Model {
+    let mut m = model.clone();
+    let hide = hideable(experiment);
+    for x in &mut m.mechanisms {
+        let kind_name = match &x.kind {
+            MechanismKind::Gravity(_) => "gravity",
+            MechanismKind::Bushing(_)
+            | MechanismKind::JointExponential(_)
+            | MechanismKind::JointViscoelastic(_)
+            | MechanismKind::CoordinateLimit(_) => "intrinsic_passive",
+            MechanismKind::MusclePassive(_) => "muscle_passive",
+            MechanismKind::Wrapping(_) => "wrapping",
+            MechanismKind::CoordinateCoupling(_) => continue,
+        };
+        if hide.contains(&kind_name) {
+            x.enabled = false;
+        }
+    }
+    m
+}
+
+/// The observations of a design: (trial, kind, muscle, coordinate,
+/// posture in rad).
+type Row = (usize, Kind, Option<String>, String, Vec<(String, Real)>);
+
+fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
+    let mut trials = Vec::new();
+    let mut rows = Vec::new();
+    let rad = |d: Real| d.to_radians();
+    let trial = |trials: &mut Vec<Trial>,
+                 id: String,
+                 forearm: Option<&str>,
+                 conditions: Vec<(&str, String)>| {
+        trials.push(Trial {
+            id: id.clone(),
+            group: id,
+            forearm: forearm.map(str::to_string),
+            conditions: conditions
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect(),
+        });
+        trials.len() - 1
+    };
+    match experiment {
+        Experiment::PassiveGrid {
+            forearms,
+            wrist_deg,
+            mcp_deg,
+        } => {
+            for f in forearms {
+                for &w in wrist_deg {
+                    let t = trial(
+                        &mut trials,
+                        format!("{f}-wrist{w:+.0}"),
+                        Some(f),
+                        vec![("forearm", f.clone()), ("wrist_deg", format!("{w}"))],
+                    );
+                    for &m in mcp_deg {
+                        let posture = vec![
+                            ("wrist_flex".to_string(), rad(w)),
+                            ("mcp2_flex".to_string(), rad(m)),
+                            ("pip2_flex".to_string(), rad(20.0)),
+                            ("dip2_flex".to_string(), rad(10.0)),
+                        ];
+                        for c in ["mcp2_flex", "pip2_flex", "dip2_flex"] {
+                            rows.push((
+                                t,
+                                Kind::PassiveTorque,
+                                None,
+                                c.to_string(),
+                                posture.clone(),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        Experiment::AbductionSweeps { forearms, abd_deg } => {
+            for f in forearms {
+                for n in 2..=5 {
+                    let t = trial(
+                        &mut trials,
+                        format!("{f}-finger{n}"),
+                        Some(f),
+                        vec![("forearm", f.clone()), ("finger", format!("{n}"))],
+                    );
+                    for &a in abd_deg {
+                        let posture = vec![(format!("mcp{n}_abd"), rad(a))];
+                        rows.push((t, Kind::PassiveTorque, None, format!("mcp{n}_abd"), posture));
+                    }
+                }
+            }
+        }
+        Experiment::MomentArmSweeps { steps } => {
+            let muscles = ["FDS2", "FDP2", "EDC2", "EIP", "LU2", "RI2", "UI2"];
+            let ranges: BTreeMap<&str, [Real; 2]> = model
+                .skeleton
+                .coordinates
+                .iter()
+                .map(|c| (c.name.as_str(), c.range))
+                .collect();
+            for mu in muscles {
+                for c in ["mcp2_flex", "pip2_flex", "dip2_flex"] {
+                    let Some(r) = ranges.get(c) else { continue };
+                    let t = trial(
+                        &mut trials,
+                        format!("{mu}-{c}"),
+                        None,
+                        vec![("muscle", mu.to_string()), ("joint", c.to_string())],
+                    );
+                    for k in 0..*steps {
+                        let u = (k as Real + 0.5) / *steps as Real;
+                        let posture = vec![(c.to_string(), r[0] + u * (r[1] - r[0]))];
+                        rows.push((
+                            t,
+                            Kind::MomentArm,
+                            Some(mu.to_string()),
+                            c.to_string(),
+                            posture,
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    (trials, rows)
+}
+
+/// Generate a set from the base `model` (the hidden mechanism must be off
+/// in it; [`base_model`] switches off all a design can hide).
+pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth), SynthError> {
+    let hide = hideable(&spec.experiment);
+    if let Some(h) = &spec.hidden
+        && !hide.contains(&h.as_str())
+    {
+        return Err(SynthError::Unknown(h.clone(), hide.join(", ")));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let uniform = |rng: &mut ChaCha8Rng, lo: Real, hi: Real| lo + (hi - lo) * rng.random::<Real>();
+    let (size, strength, slack) = if spec.nuisance {
+        (
+            uniform(&mut rng, 0.95, 1.05),
+            uniform(&mut rng, 0.9, 1.1),
+            uniform(&mut rng, 0.98, 1.02),
+        )
+    } else {
+        (1.0, 1.0, 1.0)
+    };
+    let amplitude = match (&spec.hidden, spec.amplitude) {
+        (None, _) => 0.0,
+        (Some(_), Some(a)) => a,
+        (Some(h), None) => {
+            let prior = crate::mechanisms::find(h).map_or([1.0, 1.0], |m| m.parameters[0].prior);
+            let nominal = crate::mechanisms::find(h).map_or(1.0, |m| m.parameters[0].nominal);
+            uniform(&mut rng, prior[0], prior[1]) / nominal
+        }
+    };
+    // the truth model: the base, scaled, slack lengths perturbed
+    let mut truth = model.clone();
+    if let Some(s) = truth.subject
+        && size != 1.0
+    {
+        let subject = digitus_model::Subject::new(s.hand_length * size, s.hand_breadth * size)
+            .map_err(|e| SynthError::Model(e.to_string()))?;
+        truth = digitus_model::scale_model(&truth, subject)
+            .map_err(|e| SynthError::Model(e.to_string()))?;
+    }
+    for m in &mut truth.muscles {
+        if let Some(h) = &mut m.hill {
+            h.tendon_slack_length *= slack;
+        }
+    }
+    let (trials, rows) = rows(&spec.experiment, &truth);
+    let coords: Vec<String> = {
+        let mut c: Vec<String> = rows
+            .iter()
+            .flat_map(|r| r.4.iter().map(|p| p.0.clone()))
+            .collect();
+        c.sort();
+        c.dedup();
+        c
+    };
+    let offsets_deg: BTreeMap<String, Real> = coords
+        .iter()
+        .map(|c| {
+            (
+                c.clone(),
+                if spec.nuisance {
+                    uniform(&mut rng, -3.0, 3.0)
+                } else {
+                    0.0
+                },
+            )
+        })
+        .collect();
+    // noise-free truth: the evaluator of the truth model at the true
+    // postures (reported posture + offset)
+    let set_truth = MeasurementSet {
+        name: "truth".into(),
+        description: String::new(),
+        source: String::new(),
+        dir: std::path::PathBuf::new(),
+        trials: trials.clone(),
+        channels: Vec::new(),
+        observations: rows
+            .iter()
+            .enumerate()
+            .map(|(i, (t, kind, muscle, coordinate, posture))| Observation {
+                kind: *kind,
+                trial: *t,
+                muscle: muscle.clone(),
+                coordinate: Some(coordinate.clone()),
+                value: 0.0,
+                sd: None,
+                time: None,
+                posture: posture
+                    .iter()
+                    .map(|(c, v)| (c.clone(), v + offsets_deg[c].to_radians()))
+                    .collect(),
+                masked: false,
+                file: "truth".into(),
+                line: i + 1,
+            })
+            .collect(),
+    };
+    let ev = Evaluator::new(&truth).map_err(|e| SynthError::Model(e.to_string()))?;
+    let design = ev
+        .design(&set_truth)
+        .map_err(|e| SynthError::Model(e.to_string()))?;
+    let c = ev
+        .contributions(&design, &vec![0.0; design.offset_coordinates.len()])
+        .map_err(|e| SynthError::Model(e.to_string()))?;
+    let mut a = ev.present.to_vec();
+    if let Some(m) = column("muscle_passive")
+        && a[m] > 0.0
+    {
+        a[m] *= strength;
+    }
+    let hidden_col = spec.hidden.as_deref().and_then(column);
+    if let Some(m) = hidden_col
+        && (ev.present[m] > 0.0 || !ev.available[m])
+    {
+        return Err(SynthError::Model(format!(
+            "cannot hide '{}': the base model {} it",
+            MECHANISMS[m],
+            if ev.present[m] > 0.0 {
+                "already has"
+            } else {
+                "cannot compute"
+            }
+        )));
+    }
+    let mut hidden_contribution = vec![0.0; design.len()];
+    if let Some(m) = hidden_col {
+        let scale = if MECHANISMS[m] == "muscle_passive" {
+            strength
+        } else {
+            1.0
+        };
+        a[m] = amplitude * scale;
+        hidden_contribution = c.columns[m].iter().map(|v| v * amplitude * scale).collect();
+    }
+    let clean = ev.predict(&c, &a);
+    // noise, trial by trial in row order
+    let n = &spec.noise;
+    let normal = Normal::new(0.0, 1.0).map_err(|e| SynthError::Model(e.to_string()))?;
+    let mut values = clean.clone();
+    let total_sd = |kind: Kind| match kind {
+        Kind::MomentArm | Kind::TendonExcursion => n.moment_arm_sd,
+        _ => n.torque_sd,
+    };
+    for t in 0..trials.len() {
+        let idx: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].0 == t).collect();
+        let Some(&first) = idx.first() else { continue };
+        let sd = total_sd(rows[first].1);
+        let tau = sd * n.offset_share.sqrt();
+        let s = sd * (1.0 - n.offset_share).sqrt();
+        let offset = tau * normal.sample(&mut rng);
+        let mut w = s * normal.sample(&mut rng);
+        for (k, &i) in idx.iter().enumerate() {
+            if k > 0 {
+                w = n.rho * w + s * (1.0 - n.rho * n.rho).sqrt() * normal.sample(&mut rng);
+            }
+            values[i] += offset + w;
+            if rng.random::<Real>() < n.outliers {
+                let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+                values[i] += sign * uniform(&mut rng, 6.0, 10.0) * sd;
+            }
+        }
+    }
+    let mut kinds: Vec<Kind> = rows.iter().map(|r| r.1).collect();
+    kinds.sort();
+    kinds.dedup();
+    let channels: Vec<Channel> = kinds
+        .iter()
+        .map(|k| Channel {
+            kind: *k,
+            file: format!("{}.csv", k.name()),
+            unit: k.report_unit().to_string(),
+            sd: Some(total_sd(*k)),
+        })
+        .collect();
+    let observations = rows
+        .iter()
+        .enumerate()
+        .map(|(i, (t, kind, muscle, coordinate, posture))| Observation {
+            kind: *kind,
+            trial: *t,
+            muscle: muscle.clone(),
+            coordinate: Some(coordinate.clone()),
+            value: values[i],
+            sd: Some(total_sd(*kind)),
+            time: None,
+            posture: posture.clone(),
+            masked: false,
+            file: format!("{}.csv", kind.name()),
+            line: i + 2,
+        })
+        .collect();
+    let set = MeasurementSet {
+        name: format!(
+            "synthetic: {}, hidden {}",
+            spec.experiment.name(),
+            spec.hidden.as_deref().unwrap_or("none")
+        ),
+        description: format!(
+            "digitus synth: truth = base model (size x{size:.3}, strength x{strength:.3}, slack x{slack:.3}) + {} at amplitude {amplitude:.3}; noise {:?}",
+            spec.hidden.as_deref().unwrap_or("nothing"),
+            spec.noise
+        ),
+        source: format!("digitus synth, seed {}", spec.seed),
+        dir: std::path::PathBuf::new(),
+        trials,
+        channels,
+        observations,
+    };
+    Ok((
+        set,
+        Truth {
+            hidden: spec.hidden.clone(),
+            amplitude,
+            size,
+            strength,
+            slack,
+            offsets_deg,
+            hidden_contribution,
+        },
+    ))
+}
