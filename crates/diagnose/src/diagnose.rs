@@ -6,7 +6,8 @@
 //! the observations see (a strength or mass error scales them), the
 //! segments' size scale when there are moment arms, and a joint-angle
 //! offset for every coordinate in the postures (bounded to ±10°).
-//! The fit minimises Σ ((yᵢ − ŷᵢ(θ))/σᵢ)² by bounded Levenberg-Marquardt
+//! The fit minimises Σ ((yᵢ − ŷᵢ(θ))/σᵢ)² + Σ (δ_k/σ_δ)² (a calibration
+//! prior on the offsets, σ_δ = [`OFFSET_PRIOR_SD`]) by bounded Levenberg-Marquardt
 //! on a linearisation in the offsets around the current ones,
 //! ŷ(a, δ) = ŷ(a, δ₀) + ∂ŷ/∂δ (δ − δ₀), re-linearised until the offsets
 //! settle (contributions are linear in the amplitudes).
@@ -91,6 +92,9 @@ pub struct Fitted {
     pub heldout_rmse_over_sigma: Real,
     /// Held-out RMSE in SI units.
     pub heldout_rmse: Real,
+    /// Every observation's prediction [SI] (for plots).
+    #[serde(skip)]
+    pub predictions: Vec<Real>,
 }
 
 /// One screened candidate.
@@ -149,6 +153,9 @@ pub struct Diagnosis {
     pub candidates: Vec<Candidate>,
     /// The verdict.
     pub verdict: Verdict,
+    /// |cos| between the detectable candidates' orthogonalised
+    /// sensitivities: (names, matrix).
+    pub collinearity: (Vec<String>, Vec<Vec<Real>>),
     /// The screening's whitening (for non-centralities).
     #[serde(skip)]
     pub screen: Screen,
@@ -394,6 +401,7 @@ impl<'a> Data<'a> {
             rmse_over_sigma,
             heldout_rmse,
             heldout_rmse_over_sigma,
+            predictions: self.y.iter().zip(&r).map(|(y, r)| y - r).collect(),
         })
     }
 }
@@ -405,6 +413,13 @@ struct Linear {
     c: Contributions,
     dc: Vec<Contributions>,
 }
+
+/// SD of the joint-angle offsets' prior [rad]: 5°, a goniometer's or
+/// motion capture's calibration error of a finger joint (the synthetic
+/// studies perturb by up to ±3°). It keeps the offset of a coordinate the
+/// data see only weakly (one held at a single angle) near zero; the prior
+/// enters the screening as rows of its own.
+pub const OFFSET_PRIOR_SD: Real = 5.0 * std::f64::consts::PI / 180.0;
 
 /// Step of the offsets' central differences [rad].
 const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
@@ -534,7 +549,7 @@ impl digitus_fit::Problem for LinearProblem<'_> {
         self.free.len() + self.lin.offsets.len()
     }
     fn n_residuals(&self) -> usize {
-        self.rows.len()
+        self.rows.len() + self.lin.offsets.len()
     }
     fn evaluate(
         &self,
@@ -546,6 +561,10 @@ impl digitus_fit::Problem for LinearProblem<'_> {
         let pred = self.lin.predict(self.data, &a, &off);
         for (k, &i) in self.rows.iter().enumerate() {
             r[k] = (pred[i] - self.data.y[i]) / self.data.sigma[i];
+        }
+        let n = self.rows.len();
+        for (k, o) in off.iter().enumerate() {
+            r[n + k] = o / OFFSET_PRIOR_SD;
         }
         if let Some(j) = jacobian {
             let ev = self.data.evaluator;
@@ -568,6 +587,14 @@ impl digitus_fit::Problem for LinearProblem<'_> {
                 for (k, &i) in self.rows.iter().enumerate() {
                     j[(k, self.free.len() + o)] = dp[i] / self.data.sigma[i];
                 }
+            }
+            // the prior's rows
+            let n = self.rows.len();
+            for o in 0..self.lin.offsets.len() {
+                for col in 0..self.n_parameters() {
+                    j[(n + o, col)] = 0.0;
+                }
+                j[(n + o, self.free.len() + o)] = 1.0 / OFFSET_PRIOR_SD;
             }
         }
         Ok(())
@@ -593,7 +620,15 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         &vec![0.0; data.design.offset_coordinates.len()],
     )?;
     let free = data.base_free(&c0);
-    let baseline = data.fitted(&free, options.folds)?;
+    let baseline = data.fitted_with_shape(&free, options.folds)?;
+    // the screening at the fitted shape
+    let shaped;
+    let data = if baseline.slack != data.design.slack {
+        shaped = data.with_slack(baseline.slack)?;
+        &shaped
+    } else {
+        data
+    };
     let lin = Linear::at(data, &baseline.offsets)?;
     let n = data.y.len();
     // the noise model from the fullest model's residuals (standardised)
@@ -637,7 +672,10 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         .iter()
         .map(|w| w.sqrt())
         .collect();
-    let e: Vec<Real> = e.iter().zip(&weights).map(|(x, w)| x * w).collect();
+    let mut e: Vec<Real> = e.iter().zip(&weights).map(|(x, w)| x * w).collect();
+    // the offsets' prior rows: observed 0, predicted δ
+    let n_off = baseline.offsets.len();
+    e.extend(baseline.offsets.iter().map(|o| -o / OFFSET_PRIOR_SD));
     // free parameters' sensitivities
     let mut x_cols: Vec<Vec<Real>> = free.iter().map(|&m| lin.c.columns[m].clone()).collect();
     for d in &lin.dc {
@@ -647,21 +685,45 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         order,
         whitener,
         weights,
+        prior_rows: n_off,
         x: Mat::zeros(0, 0),
     };
     screen.x = screen.matrix(data, &x_cols);
+    let with_prior = |mut m: Mat<Real>| {
+        for o in 0..n_off {
+            m[(n + o, free.len() + o)] = 1.0 / OFFSET_PRIOR_SD;
+        }
+        m
+    };
+    screen.x = with_prior(screen.x);
     let x = &screen.x;
     let library = mechanisms::library();
     let candidates_idx: Vec<usize> = (0..MECHANISMS.len())
         .filter(|&m| ev.available[m] && !free.contains(&m) && ev.present[m] == 0.0)
         .collect();
     let mut tests = Vec::new();
+    // the design's geometry for the ambiguity: sensitivities over σ,
+    // orthogonal to the free parameters', not whitened (a property of the
+    // design, not of the noise estimate)
+    let scaled = |cols: &[Vec<Real>]| {
+        Mat::<Real>::from_fn(n + n_off, cols.len(), |i, j| {
+            if i < n {
+                cols[j][i] / data.sigma[i]
+            } else {
+                0.0
+            }
+        })
+    };
+    let x_plain = with_prior(scaled(&x_cols));
     let mut z_perp = Vec::new();
+    let mut families = Vec::new();
     for &m in &candidates_idx {
         let z = screen.matrix(data, std::slice::from_ref(&lin.c.columns[m]));
-        let t = score::score_test(&e, x.as_ref(), z.as_ref());
-        z_perp.push(score::orthogonal_sensitivity(x.as_ref(), z.as_ref()));
-        tests.push(t);
+        tests.push(score::score_test(&e, x.as_ref(), z.as_ref()));
+        let z = scaled(std::slice::from_ref(&lin.c.columns[m]));
+        z_perp.push(score::orthogonal_sensitivity(x_plain.as_ref(), z.as_ref()));
+        let f = scaled(&family(data, &lin, &baseline.offsets, m)?);
+        families.push(score::orthogonal_sensitivity(x_plain.as_ref(), f.as_ref()));
     }
     // candidates the model has no computation for are listed undetectable
     let detectable: Vec<usize> = (0..tests.len())
@@ -673,7 +735,34 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
             .map(|&k| tests[k].p_value)
             .collect::<Vec<_>>(),
     );
-    let cos = score::cosine_matrix(&z_perp);
+    // ambiguity: how well one candidate's effect is mimicked by the other's
+    // family (its amplitude and shape parameters), the better way round
+    let n_c = candidates_idx.len();
+    let mut cos = vec![vec![0.0; n_c]; n_c];
+    for a in 0..n_c {
+        for b in 0..n_c {
+            if a != b && !tests[a].undetectable && !tests[b].undetectable {
+                let ab = score::cosine_matrix(&[z_perp[a].clone(), families[b].clone()])[0][1];
+                let ba = score::cosine_matrix(&[z_perp[b].clone(), families[a].clone()])[0][1];
+                cos[a][b] = ab.max(ba);
+            } else if a == b {
+                cos[a][b] = 1.0;
+            }
+        }
+    }
+    let collinearity = {
+        let keep: Vec<usize> = (0..tests.len())
+            .filter(|&k| !tests[k].undetectable)
+            .collect();
+        (
+            keep.iter()
+                .map(|&k| MECHANISMS[candidates_idx[k]].to_string())
+                .collect(),
+            keep.iter()
+                .map(|&a| keep.iter().map(|&b| cos[a][b]).collect())
+                .collect(),
+        )
+    };
     let mut out: Vec<Candidate> = Vec::new();
     for (k, &m) in candidates_idx.iter().enumerate() {
         let t = &tests[k];
@@ -754,6 +843,7 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         noise,
         candidates: out,
         verdict,
+        collinearity,
         screen,
     })
 }
@@ -765,6 +855,9 @@ pub struct Screen {
     order: Vec<usize>,
     whitener: score::Whitener,
     weights: Vec<Real>,
+    /// Rows of the offsets' prior after the observations' (zero in every
+    /// sensitivity but the offsets').
+    prior_rows: usize,
     x: Mat<Real>,
 }
 
@@ -779,13 +872,14 @@ impl Screen {
                 m[(k, j)] = col[i] / data.sigma[i];
             }
         }
-        let mut w = self.whitener.apply_columns(m.as_ref());
-        for k in 0..n {
-            for j in 0..cols.len() {
-                w[(k, j)] *= self.weights[k];
+        let w = self.whitener.apply_columns(m.as_ref());
+        Mat::from_fn(n + self.prior_rows, cols.len(), |k, j| {
+            if k < n {
+                w[(k, j)] * self.weights[k]
+            } else {
+                0.0
             }
-        }
-        w
+        })
     }
 }
 
@@ -844,6 +938,76 @@ fn golden_section(
     Ok(0.5 * (lo + hi))
 }
 
+/// A candidate's family: the sensitivities to its amplitude and to its
+/// shape parameters at the nominal amplitude (per observation, SI), the
+/// effects a member of the family can produce to first order. The
+/// intrinsic structures: per measured coordinate, Kamper et al. 2002's
+/// double exponential's six parameters, an amplitude, an onset and a rate
+/// for each side (the torque resisting extension, τ > 0, and flexion,
+/// τ < 0): τ±, ∂τ±/∂q (onset shifts) and (q − q₀) ∂τ±/∂q (rates; q₀ where
+/// the torque is smallest), and a linear spring's stiffness and rest angle
+/// (−(q − q₀) and 1, the seed 004 form the model's `joint_viscoelastic`
+/// mechanisms have); the passive muscle forces: the amplitude and
+/// the tendon slack-length scale; others: the amplitude.
+fn family(
+    data: &Data,
+    lin: &Linear,
+    offsets: &[Real],
+    m: usize,
+) -> Result<Vec<Vec<Real>>, DiagnoseError> {
+    let col = &lin.c.columns[m];
+    let name = MECHANISMS[m];
+    if name == "intrinsic_passive" {
+        let rows = data.design.row_coordinates();
+        let mut coords = rows.clone();
+        coords.sort();
+        coords.dedup();
+        let mut out = Vec::new();
+        for c in coords {
+            let at: Vec<usize> = (0..col.len()).filter(|&i| rows[i] == c).collect();
+            let column = |f: &dyn Fn(usize) -> Real| -> Vec<Real> {
+                let mut v = vec![0.0; col.len()];
+                for &i in &at {
+                    v[i] = f(i);
+                }
+                v
+            };
+            out.push(column(&|i| col[i].max(0.0)));
+            out.push(column(&|i| col[i].min(0.0)));
+            if let Some(k) = data.design.offset_coordinates.iter().position(|&o| o == c) {
+                let d = &lin.dc[k].columns[m];
+                let q = data.design.row_angles(c);
+                let q0 = at
+                    .iter()
+                    .min_by(|&&a, &&b| col[a].abs().total_cmp(&col[b].abs()))
+                    .map_or(0.0, |&i| q[i]);
+                for side in [1.0, -1.0] {
+                    let on = |i: usize| col[i] * side > 0.0;
+                    out.push(column(&|i| if on(i) { d[i] } else { 0.0 }));
+                    out.push(column(&|i| if on(i) { (q[i] - q0) * d[i] } else { 0.0 }));
+                }
+                // the spring's torque scale: the curve's typical size per rad
+                let scale = at.iter().map(|&i| col[i].abs()).fold(0.0, Real::max);
+                out.push(column(&|i| -(q[i] - q0) * scale));
+                out.push(column(&|_| scale));
+            }
+        }
+        return Ok(out);
+    }
+    if name == "muscle_passive" {
+        let h = 1e-3;
+        let shifted = data.with_slack(data.design.slack * (1.0 + h))?;
+        let c = data.evaluator.contributions(&shifted.design, offsets)?;
+        let d: Vec<Real> = c.columns[m]
+            .iter()
+            .zip(col)
+            .map(|(a, b)| (a - b) / h)
+            .collect();
+        return Ok(vec![col.clone(), d]);
+    }
+    Ok(vec![col.clone()])
+}
+
 /// The marginal SD of the noise model in units of σ (√(τ² + s²)).
 fn noise_scale(noise: &score::NoiseModel) -> Real {
     (noise.tau * noise.tau + noise.sd * noise.sd).sqrt()
@@ -869,4 +1033,70 @@ fn separation(library: &[Mechanism], a: &str, b: &str) -> Option<String> {
         .chain(mb.depends_on)
         .find(|x| !(ma.depends_on.contains(x) && mb.depends_on.contains(x)))
         .map(|x| format!("vary the {x} to separate {a} from {b}"))
+}
+
+/// One step of the automatic diagnosis.
+#[derive(Clone, Debug, Serialize)]
+pub struct Step {
+    /// The mechanism added.
+    pub added: String,
+    /// Held-out RMS over σ before and after adding it.
+    pub heldout_rmse_over_sigma: [Real; 2],
+    /// RMSE in SI units before and after (all kinds together).
+    pub rmse: [Real; 2],
+}
+
+/// The automatic diagnosis: diagnose, add the missing mechanism, repeat
+/// until no missing effect is detected (at most `max_steps` additions).
+#[derive(Clone, Debug, Serialize)]
+pub struct Auto {
+    /// The first diagnosis (the model as given).
+    pub first: Diagnosis,
+    /// The additions, in order.
+    pub steps: Vec<Step>,
+    /// The last diagnosis (with every addition).
+    pub last: Diagnosis,
+    /// The model with the added mechanisms switched on where it has them.
+    #[serde(skip)]
+    pub model: Model,
+}
+
+/// Diagnose `model` against `set`, add what is missing, and repeat.
+pub fn auto(
+    model: &Model,
+    set: &MeasurementSet,
+    options: &Options,
+    max_steps: usize,
+) -> Result<Auto, DiagnoseError> {
+    let mut evaluator = Evaluator::new(model)?;
+    let first = diagnose_data(&Data::new(&evaluator, set)?, options)?;
+    let mut last = first.clone();
+    let mut steps = Vec::new();
+    let mut out = model.clone();
+    while steps.len() < max_steps {
+        let Verdict::Missing { mechanism, .. } = &last.verdict else {
+            break;
+        };
+        let mechanism = mechanism.clone();
+        evaluator.include(&mechanism)?;
+        if let Some(m) = out.mechanisms.iter_mut().find(|m| m.name == mechanism) {
+            m.enabled = true;
+        }
+        let next = diagnose_data(&Data::new(&evaluator, set)?, options)?;
+        steps.push(Step {
+            added: mechanism,
+            heldout_rmse_over_sigma: [
+                last.baseline.heldout_rmse_over_sigma,
+                next.baseline.heldout_rmse_over_sigma,
+            ],
+            rmse: [last.baseline.rmse, next.baseline.rmse],
+        });
+        last = next;
+    }
+    Ok(Auto {
+        first,
+        steps,
+        last,
+        model: out,
+    })
 }

@@ -11,6 +11,7 @@
 //! * [`diagnose`]: fit, screen, confirm.
 //! * [`synth`]: measurement sets from a truth with a hidden mechanism.
 
+pub mod compare;
 pub mod diagnose;
 pub mod measure;
 pub mod mechanisms;

@@ -75,7 +75,7 @@ pub struct Design {
     /// coordinates they list (only those get the offsets: the others sit
     /// at the model's defaults, not measured).
     postures: Vec<(Vec<Real>, Option<ForearmOrientation>, Vec<usize>)>,
-    /// Coordinates that appear in the postures: those that get offsets.
+    /// Coordinates the postures list: those that get offsets.
     pub offset_coordinates: Vec<usize>,
     /// The muscles' passive forces restricted to the muscles that cross a
     /// coordinate whose torque is observed, their tendon slack lengths
@@ -96,6 +96,18 @@ impl Design {
     /// True if there are none.
     pub fn is_empty(&self) -> bool {
         self.rows.is_empty()
+    }
+    /// Each observation's angle of coordinate `c` as measured [rad] (the
+    /// model default where the posture does not list it).
+    pub fn row_angles(&self, c: usize) -> Vec<Real> {
+        self.rows
+            .iter()
+            .map(|r| self.postures[r.posture].0[c])
+            .collect()
+    }
+    /// Each observation's coordinate (index).
+    pub fn row_coordinates(&self) -> Vec<usize> {
+        self.rows.iter().map(|r| r.coordinate).collect()
     }
 }
 
@@ -255,6 +267,24 @@ impl Evaluator {
             skin,
             abd_sign,
         })
+    }
+
+    /// Add mechanism `name` to the model being predicted (at nominal
+    /// amplitude; a fit then frees it). An error if this model cannot
+    /// compute it.
+    pub fn include(&mut self, name: &str) -> Result<(), PredictError> {
+        let m = column(name).filter(|&m| self.available[m]).ok_or_else(|| {
+            let can: Vec<&str> = (0..MECHANISMS.len())
+                .filter(|&m| self.available[m])
+                .map(|m| MECHANISMS[m])
+                .collect();
+            PredictError::Model(format!(
+                "cannot add '{name}' to this model: it can compute {}",
+                can.join(", ")
+            ))
+        })?;
+        self.present[m] = 1.0;
+        Ok(())
     }
 
     /// The compiled model.

@@ -42,87 +42,57 @@ pub enum StudyError {
     Diagnose(#[from] DiagnoseError),
 }
 
-fn grid(forearms: &[&str], wrist_deg: &[Real]) -> Experiment {
-    Experiment::PassiveGrid {
-        forearms: forearms.iter().map(|s| s.to_string()).collect(),
-        wrist_deg: wrist_deg.to_vec(),
-        mcp_deg: (0..12).map(|k| -20.0 + 10.0 * k as Real).collect(),
-    }
-}
-
 /// The study's scenarios, in the order replicates cycle through them.
 pub fn scenarios() -> Vec<Scenario> {
-    let three = ["pronated", "supinated", "neutral"];
-    let wrists = [-50.0, -25.0, 0.0, 25.0, 50.0];
-    let s = |name, experiment, hidden, confounded_with| Scenario {
+    let s = |name, design: &str, hidden, confounded_with| Scenario {
         name,
-        experiment,
+        experiment: Experiment::named(design).unwrap_or_else(Experiment::passive_grid),
         hidden,
         amplitude: None,
         confounded_with,
     };
-    let abduction = Experiment::AbductionSweeps {
-        forearms: vec!["pronated".into(), "supinated".into()],
-        abd_deg: (0..9).map(|k| -15.0 + 3.75 * k as Real).collect(),
-    };
-    let moment_arms = Experiment::MomentArmSweeps { steps: 9 };
     vec![
-        s("grid, nothing hidden", grid(&three, &wrists), None, None),
-        s(
-            "grid, gravity",
-            grid(&three, &wrists),
-            Some("gravity"),
-            None,
-        ),
-        s(
-            "grid, intrinsic",
-            grid(&three, &wrists),
-            Some("intrinsic_passive"),
-            None,
-        ),
-        s(
-            "grid, muscle passive",
-            grid(&three, &wrists),
-            Some("muscle_passive"),
-            None,
-        ),
+        s("grid, nothing hidden", "grid", None, None),
+        s("grid, gravity", "grid", Some("gravity"), None),
+        s("grid, intrinsic", "grid", Some("intrinsic_passive"), None),
+        s("grid, muscle passive", "grid", Some("muscle_passive"), None),
         s(
             "abduction, skin ligaments",
-            abduction.clone(),
+            "abduction",
             Some("skin_ligaments"),
             None,
         ),
         s(
             "moment arms, wrapping",
-            moment_arms.clone(),
+            "moment-arms",
             Some("wrapping"),
             None,
         ),
-        s("moment arms, nothing hidden", moment_arms, None, None),
+        s("moment arms, nothing hidden", "moment-arms", None, None),
         s(
             "one wrist angle, muscle passive",
-            grid(&three, &[0.0]),
+            "one-wrist",
             Some("muscle_passive"),
             Some("intrinsic_passive"),
         ),
         s(
             "one wrist angle, intrinsic",
-            grid(&three, &[0.0]),
+            "one-wrist",
             Some("intrinsic_passive"),
             Some("muscle_passive"),
         ),
         s(
             "one orientation, gravity",
-            grid(&["pronated"], &[0.0]),
+            "one-orientation",
             Some("gravity"),
             Some("intrinsic_passive"),
         ),
-        s("abduction, nothing hidden", abduction, None, None),
+        s("abduction, nothing hidden", "abduction", None, None),
         Scenario {
             amplitude: Some(1e-4),
             ..s(
                 "grid, muscle passive too small",
-                grid(&three, &wrists),
+                "grid",
                 Some("muscle_passive"),
                 None,
             )

@@ -32,6 +32,8 @@ pub enum Experiment {
         wrist_deg: Vec<Real>,
         /// MCP flexion angles of a sweep [deg].
         mcp_deg: Vec<Real>,
+        /// The coordinates whose torques are measured.
+        torques: Vec<String>,
     },
     /// Passive MCP abduction torques of fingers 2-5, each finger's
     /// abduction swept with the others straight (one trial per finger and
@@ -51,14 +53,57 @@ pub enum Experiment {
 }
 
 impl Experiment {
-    /// The wrist × MCP grid in three orientations (the main design).
+    /// The wrist × MCP grid in three orientations, MCP, PIP and DIP
+    /// torques (the main design).
     pub fn passive_grid() -> Self {
+        Self::grid(
+            &["pronated", "supinated", "neutral"],
+            &[-50.0, -25.0, 0.0, 25.0, 50.0],
+            &["mcp2_flex", "pip2_flex", "dip2_flex"],
+        )
+    }
+
+    /// A passive grid: forearm orientations, wrist angles [deg], measured
+    /// torque coordinates; the MCP swept from −20 to 90° in 10° steps.
+    pub fn grid(forearms: &[&str], wrist_deg: &[Real], torques: &[&str]) -> Self {
         Experiment::PassiveGrid {
-            forearms: vec!["pronated".into(), "supinated".into(), "neutral".into()],
-            wrist_deg: vec![-50.0, -25.0, 0.0, 25.0, 50.0],
+            forearms: forearms.iter().map(|s| s.to_string()).collect(),
+            wrist_deg: wrist_deg.to_vec(),
             mcp_deg: (0..12).map(|k| -20.0 + 10.0 * k as Real).collect(),
+            torques: torques.iter().map(|s| s.to_string()).collect(),
         }
     }
+
+    /// The named designs of `digitus synth --experiment` and the study:
+    /// `grid` (above), `one-wrist` (MCP torques at wrist 0° in three
+    /// orientations: the passive muscle forces and the intrinsic
+    /// structures confounded), `one-orientation` (MCP torques at wrist 0°,
+    /// palm down: gravity and the intrinsic structures confounded),
+    /// `abduction` (MCP abduction sweeps of fingers 2-5, palm down and up),
+    /// `moment-arms` (the index muscles over MCP, PIP and DIP sweeps).
+    pub fn named(name: &str) -> Option<Self> {
+        let three = ["pronated", "supinated", "neutral"];
+        Some(match name {
+            "grid" => Self::passive_grid(),
+            "one-wrist" => Self::grid(&three, &[0.0], &["mcp2_flex"]),
+            "one-orientation" => Self::grid(&["pronated"], &[0.0], &["mcp2_flex"]),
+            "abduction" => Experiment::AbductionSweeps {
+                forearms: vec!["pronated".into(), "supinated".into()],
+                abd_deg: (0..9).map(|k| -15.0 + 3.75 * k as Real).collect(),
+            },
+            "moment-arms" => Experiment::MomentArmSweeps { steps: 9 },
+            _ => return None,
+        })
+    }
+
+    /// The names [`Self::named`] knows.
+    pub const NAMES: [&str; 5] = [
+        "grid",
+        "one-wrist",
+        "one-orientation",
+        "abduction",
+        "moment-arms",
+    ];
     /// A short name.
     pub fn name(&self) -> String {
         match self {
@@ -223,6 +268,7 @@ fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
             forearms,
             wrist_deg,
             mcp_deg,
+            torques,
         } => {
             for f in forearms {
                 for &w in wrist_deg {
@@ -239,14 +285,8 @@ fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
                             ("pip2_flex".to_string(), rad(20.0)),
                             ("dip2_flex".to_string(), rad(10.0)),
                         ];
-                        for c in ["mcp2_flex", "pip2_flex", "dip2_flex"] {
-                            rows.push((
-                                t,
-                                Kind::PassiveTorque,
-                                None,
-                                c.to_string(),
-                                posture.clone(),
-                            ));
+                        for c in torques {
+                            rows.push((t, Kind::PassiveTorque, None, c.clone(), posture.clone()));
                         }
                     }
                 }

@@ -1,13 +1,71 @@
-//! Hidden-effect detection on synthetic sets (fixed seeds).
+//! The blind study's fixed-seed subset: sets generated with a hidden
+//! mechanism (or none) from a truth with perturbed nuisance parameters and
+//! realistic noise, diagnosed by a model without it. The full study is
+//! `digitus study hidden-effects` (docs/diagnosis.md).
 
-use digitus_diagnose::diagnose::{Options, Verdict, diagnose};
-use digitus_diagnose::synth::{Experiment, Noise, Spec, base_model, synthesize};
+use digitus_diagnose::diagnose::{Options, Verdict, auto};
+use digitus_diagnose::study::{Scenario, replicate, scenarios};
+use digitus_diagnose::synth::{Experiment, Noise, Spec, synthesize};
 use digitus_model::hand;
 
+fn scenario(name: &str) -> Scenario {
+    scenarios()
+        .into_iter()
+        .find(|s| s.name == name)
+        .unwrap_or_else(|| panic!("no scenario '{name}'"))
+}
+
 #[test]
-fn main_job_names_the_passive_muscle_forces() {
-    let mut model = hand::default_hand();
-    model.set_enabled("intrinsic_passive", true).unwrap();
+fn a_hidden_mechanism_is_named_and_nothing_is_claimed_when_nothing_is_hidden() {
+    let model = hand::default_hand();
+    for (name, seed) in [
+        ("grid, muscle passive", 11),
+        ("grid, nothing hidden", 12),
+        ("abduction, skin ligaments", 13),
+        ("moment arms, wrapping", 14),
+        ("moment arms, nothing hidden", 15),
+    ] {
+        let r = replicate(&model, &scenario(name), seed).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(r.reported, r.hidden, "{name}: {r:?}");
+        if r.hidden != "none" {
+            assert!(r.noncentrality > 100.0, "{name}: {r:?}");
+            let after = r.heldout_rmse_over_sigma_after.unwrap_or(f64::NAN);
+            assert!(after < 1.5, "{name}: held-out RMS/σ after adding {after}");
+        }
+    }
+}
+
+#[test]
+fn confounded_designs_are_reported_ambiguous_and_small_effects_not_claimed() {
+    let model = hand::default_hand();
+    // intrinsic against extrinsic at one wrist angle: ambiguous, not wrong
+    let r = replicate(&model, &scenario("one wrist angle, muscle passive"), 21).unwrap();
+    assert!(
+        r.ambiguity_set.contains(&"muscle_passive".to_string()),
+        "{r:?}"
+    );
+    assert!(
+        r.ambiguity_set.contains(&"intrinsic_passive".to_string()),
+        "{r:?}"
+    );
+    // gravity against stiffness with one forearm orientation
+    let r = replicate(&model, &scenario("one orientation, gravity"), 22).unwrap();
+    assert!(r.ambiguity_set.contains(&"gravity".to_string()), "{r:?}");
+    assert!(
+        r.ambiguity_set.contains(&"intrinsic_passive".to_string()),
+        "{r:?}"
+    );
+    // an effect far below the noise
+    let r = replicate(&model, &scenario("grid, muscle passive too small"), 23).unwrap();
+    assert!(r.noncentrality < 10.0, "{r:?}");
+    assert_eq!(r.reported, "none", "{r:?}");
+}
+
+#[test]
+fn the_main_job_adds_the_passive_muscle_forces_and_the_error_falls_to_the_noise() {
+    // the embedded model (gravity on, no passive muscle forces) against a
+    // truth that has them
+    let model = hand::default_hand();
     let spec = Spec {
         experiment: Experiment::passive_grid(),
         hidden: Some("muscle_passive".into()),
@@ -16,39 +74,27 @@ fn main_job_names_the_passive_muscle_forces() {
         nuisance: true,
         seed: 7,
     };
-    let t = std::time::Instant::now();
-    let (set, truth) = synthesize(&model, &spec).unwrap();
-    eprintln!("synth {:?} n {}", t.elapsed(), set.observations.len());
-    eprintln!("truth {truth:?}");
-    let t = std::time::Instant::now();
-    let d = diagnose(&model, &set, &Options::default()).unwrap();
-    eprintln!("diagnose {:?}", t.elapsed());
-    eprintln!("{}", serde_json::to_string_pretty(&d).unwrap());
+    let (set, _truth) = synthesize(&model, &spec).unwrap();
+    let a = auto(&model, &set, &Options::default(), 3).unwrap();
     assert!(
-        matches!(d.verdict, Verdict::Missing { ref mechanism, .. } if mechanism == "muscle_passive")
+        matches!(&a.first.verdict, Verdict::Missing { mechanism, .. } if mechanism == "muscle_passive"),
+        "{:?}",
+        a.first.verdict
     );
-    let _ = base_model;
-}
-
-#[test]
-fn study_smoke() {
-    let model = hand::default_hand();
-    let t = std::time::Instant::now();
-    let s = digitus_diagnose::study::study(&model, 12, 1, &|k, n| {
-        eprintln!("{k}/{n} {:?}", std::time::Instant::now())
-    })
-    .unwrap();
-    eprintln!("study {:?}", t.elapsed());
-    for r in &s.replicates {
-        eprintln!(
-            "{:40} hidden {:18} reported {:18} set {:?} lambda {:.1} after {:?} n {}",
-            r.scenario,
-            r.hidden,
-            r.reported,
-            r.ambiguity_set,
-            r.noncentrality,
-            r.heldout_rmse_over_sigma_after,
-            r.n
-        );
-    }
+    assert_eq!(a.steps.len(), 1, "{:?}", a.steps);
+    assert!(
+        matches!(a.last.verdict, Verdict::NoMissingEffect),
+        "{:?}",
+        a.last.verdict
+    );
+    let [before, after] = a.steps[0].heldout_rmse_over_sigma;
+    assert!(
+        before > 5.0 && after < 1.2,
+        "held-out RMS/σ {before} -> {after}"
+    );
+    assert!(
+        a.model
+            .mechanism("muscle_passive")
+            .is_some_and(|m| m.enabled)
+    );
 }
