@@ -744,3 +744,275 @@ fn validate_reports_the_default_hand() {
     assert!(!e.status.success());
     assert!(String::from_utf8_lossy(&e.stderr).contains("cannot create the folder"));
 }
+
+/// `digitus mechanisms`: the library with its physics, in text and JSON.
+#[test]
+fn mechanisms_lists_the_library() {
+    let v = json(&["mechanisms", "--json"]);
+    let list = v.as_array().unwrap_or_else(|| panic!("an array: {v}"));
+    assert!(list.len() >= 12, "{} mechanisms", list.len());
+    for name in ["gravity", "muscle_passive", "intrinsic_passive"] {
+        let m = list
+            .iter()
+            .find(|m| m["name"] == name)
+            .unwrap_or_else(|| panic!("{name} missing"));
+        assert!(m["physics"].as_str().is_some_and(|s| s.len() > 40), "{m}");
+        assert!(m["reference"].as_str().is_some(), "{m}");
+        let p = &m["parameters"][0];
+        assert_eq!(p["off"].as_f64(), Some(0.0), "{m}");
+        assert!(p["prior"].as_array().is_some_and(|a| a.len() == 2), "{m}");
+        assert!(m["observable_in"].as_array().is_some_and(|a| !a.is_empty()));
+    }
+    let out = digitus(&["mechanisms"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("skin_ligaments") && text.contains("reference:"));
+}
+
+/// The five diagnosis commands document `--json`.
+#[test]
+fn diagnosis_commands_have_help() {
+    for cmd in [
+        &["mechanisms"][..],
+        &["synth"],
+        &["compare"],
+        &["diagnose"],
+        &["study", "hidden-effects"],
+    ] {
+        let mut args = cmd.to_vec();
+        args.push("--help");
+        let out = digitus(&args);
+        assert!(out.status.success(), "{cmd:?} --help");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("--json"),
+            "{cmd:?} --help lists --json"
+        );
+    }
+}
+
+fn assert_self_contained(html_file: &std::path::Path) {
+    let html = std::fs::read_to_string(html_file).unwrap_or_else(|e| panic!("{e}"));
+    assert!(html.starts_with("<!DOCTYPE html>") && html.ends_with("</html>"));
+    assert!(html.contains("<svg"), "plots in {}", html_file.display());
+    assert_eq!(
+        html.matches("http://").count(),
+        html.matches("http://www.w3.org/2000/svg").count(),
+        "no external resources in {}",
+        html_file.display()
+    );
+}
+
+/// A synthetic set with the passive muscle forces hidden (MCP torques at
+/// one wrist angle, seed 1): compare sees the error, diagnose names the
+/// hidden mechanism (ambiguous with the intrinsic structures, which this
+/// design cannot tell apart), --auto adds it and ends with nothing
+/// missing at the noise floor.
+#[test]
+fn synth_compare_diagnose_find_the_hidden_mechanism() {
+    let d = temp_dir("diagnose");
+    let set = d.join("set");
+    let s = set.to_string_lossy().to_string();
+    let v = json(&[
+        "synth",
+        "--experiment",
+        "one-wrist",
+        "--hidden",
+        "muscle_passive",
+        "--seed",
+        "1",
+        "--out",
+        &s,
+        "--json",
+    ]);
+    assert_eq!(v["hidden"], "muscle_passive", "{v}");
+    assert!(
+        v["set"]["observations"].as_u64().is_some_and(|n| n > 0),
+        "{v}"
+    );
+    assert!(
+        v["truth"]["amplitude"].as_f64().is_some_and(|a| a > 0.0),
+        "{v}"
+    );
+    for f in ["measurements.toml", "truth.json", "base-model.toml"] {
+        assert!(set.join(f).is_file(), "{f}");
+    }
+    let base = set.join("base-model.toml").to_string_lossy().to_string();
+
+    // compare: the model without the effect misses it
+    let out = d.join("compare").to_string_lossy().to_string();
+    let c = json(&[
+        "compare", "--model", &base, "--data", &s, "--out", &out, "--json",
+    ]);
+    let kinds = c["by_kind"].as_array().unwrap_or_else(|| panic!("{c}"));
+    assert_eq!(kinds[0]["kind"], "passive_torque");
+    assert!(kinds[0]["rmse"].as_f64().is_some_and(|r| r > 0.0), "{c}");
+    assert!(c["worst"].as_array().is_some_and(|w| !w.is_empty()));
+    assert_self_contained(&d.join("compare/index.html"));
+
+    // diagnose: the documented shape, the hidden mechanism named
+    let out = d.join("diagnose").to_string_lossy().to_string();
+    let r = json(&[
+        "diagnose", "--model", &base, "--data", &s, "--out", &out, "--json",
+    ]);
+    for key in [
+        "rmse",
+        "heldout_rmse",
+        "rmse_over_sigma",
+        "heldout_rmse_over_sigma",
+    ] {
+        assert!(r["baseline"][key].as_f64().is_some(), "baseline.{key}: {r}");
+    }
+    assert_eq!(r["verdict"], "missing: muscle_passive", "{r}");
+    let first = &r["candidates"][0];
+    assert_eq!(first["mechanism"], "muscle_passive");
+    assert!(first["statistic"].as_f64().is_some_and(|x| x > 30.0));
+    assert!(first["p_value"].as_f64().is_some_and(|p| p < 0.05));
+    assert_eq!(
+        first["predicted_rmse"].as_f64(),
+        first["predicted_rmse_over_sigma"].as_f64()
+    );
+    assert!(first["ambiguous_with"].as_array().is_some());
+    assert_self_contained(&d.join("diagnose/index.html"));
+
+    // --auto: add it, nothing missing after, at the noise floor
+    let out = d.join("auto");
+    let o = out.to_string_lossy().to_string();
+    let a = json(&[
+        "diagnose", "--model", &base, "--data", &s, "--out", &o, "--auto", "--json",
+    ]);
+    assert_eq!(a["verdict"], "missing: muscle_passive", "{a}");
+    assert_eq!(a["steps"][0]["added"], "muscle_passive", "{a}");
+    assert_eq!(a["final"]["verdict"], "no missing effect detected", "{a}");
+    let after = a["final"]["heldout_rmse_over_sigma"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    let before = a["baseline"]["heldout_rmse_over_sigma"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    assert!(after < 1.3 && before > 5.0 * after, "{before} -> {after}");
+    let model = digitus_model::file::read(&out.join("model-after.toml"))
+        .unwrap_or_else(|e| panic!("model-after.toml: {e}"));
+    assert!(model.mechanism("muscle_passive").is_some_and(|m| m.enabled));
+    // the text names the steps and the verdict
+    let t = digitus(&[
+        "diagnose", "--model", &base, "--data", &s, "--out", &o, "--auto",
+    ]);
+    let text = String::from_utf8_lossy(&t.stdout);
+    assert!(
+        text.contains("added muscle_passive: held-out RMS/σ"),
+        "{text}"
+    );
+    assert!(text.contains("verdict: missing: muscle_passive"), "{text}");
+    assert!(text.contains("noise floor"), "{text}");
+}
+
+/// The skin webs hidden in the abduction sweeps are named.
+#[test]
+fn diagnose_names_the_skin_ligaments_in_abduction_sweeps() {
+    let d = temp_dir("skin");
+    let set = d.join("set");
+    let s = set.to_string_lossy().to_string();
+    json(&[
+        "synth",
+        "--experiment",
+        "abduction",
+        "--hidden",
+        "skin_ligaments",
+        "--out",
+        &s,
+        "--json",
+    ]);
+    let base = set.join("base-model.toml").to_string_lossy().to_string();
+    let out = d.join("diagnose").to_string_lossy().to_string();
+    let r = json(&[
+        "diagnose", "--model", &base, "--data", &s, "--out", &out, "--json",
+    ]);
+    assert_eq!(r["verdict"], "missing: skin_ligaments", "{r}");
+}
+
+/// Bad input: a missing data folder, an unknown hidden mechanism, an
+/// amplitude with nothing hidden.
+#[test]
+fn diagnosis_commands_reject_bad_input() {
+    let d = temp_dir("diagnose-bad");
+    let missing = d.join("no-such-set");
+    let m = missing.to_string_lossy().to_string();
+    let out = d.join("out").to_string_lossy().to_string();
+    for cmd in ["compare", "diagnose"] {
+        fails_with(&[cmd, "--data", &m, "--out", &out], &m);
+    }
+    // a folder without a manifest names the manifest
+    let empty = d.join("empty");
+    std::fs::create_dir_all(&empty).unwrap_or_else(|e| panic!("{e}"));
+    let e = empty.to_string_lossy().to_string();
+    fails_with(
+        &["diagnose", "--data", &e, "--out", &out],
+        "measurements.toml",
+    );
+    let set = d.join("set").to_string_lossy().to_string();
+    for known in ["gravity", "muscle_passive", "intrinsic_passive"] {
+        fails_with(
+            &[
+                "synth",
+                "--experiment",
+                "grid",
+                "--hidden",
+                "tenodesis",
+                "--out",
+                &set,
+            ],
+            known,
+        );
+    }
+    fails_with(
+        &[
+            "synth",
+            "--experiment",
+            "moment-arms",
+            "--hidden",
+            "gravity",
+            "--out",
+            &set,
+        ],
+        "wrapping",
+    );
+    fails_with(
+        &[
+            "synth",
+            "--experiment",
+            "grid",
+            "--hidden",
+            "none",
+            "--amplitude",
+            "1",
+            "--out",
+            &set,
+        ],
+        "--hidden",
+    );
+    assert!(!d.join("set").exists(), "nothing written on an error");
+}
+
+/// `digitus study hidden-effects` with one replicate (a null grid set):
+/// the documented JSON keys.
+#[test]
+fn study_hidden_effects_reports_the_summary() {
+    let v = json(&["study", "hidden-effects", "--replicates", "1", "--json"]);
+    for key in [
+        "rank1_accuracy",
+        "ambiguity_set_accuracy",
+        "false_alarm_rate",
+        "rmse_over_sigma_after",
+        "per_mechanism",
+        "confusion",
+        "criteria",
+    ] {
+        assert!(v.get(key).is_some(), "{key}: {v}");
+    }
+    assert_eq!(v["confusion"]["none"]["none"], 1, "{v}");
+    assert_eq!(v["false_alarm_rate"].as_f64(), Some(0.0));
+    fails_with(
+        &["study", "hidden-effects", "--replicates", "0"],
+        "--replicates",
+    );
+}

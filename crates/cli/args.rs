@@ -1,6 +1,6 @@
 //! Command-line arguments (clap).
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
 /// digitus: a musculoskeletal model of the human hand.
@@ -246,6 +246,171 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         out: Option<PathBuf>,
         /// Print a summary as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The library of mechanisms a model can lack: per mechanism its
+    /// parameters (off, nominal, prior range, unit), what its error depends
+    /// on, the observation kinds it can be screened on, its physics and
+    /// reference.
+    ///
+    /// --json prints the library as an array of {"name", "physics",
+    /// "reference", "parameters": [{"name", "off", "nominal", "prior",
+    /// "unit"}], "depends_on", "observable_in"}.
+    Mechanisms {
+        /// Print the library as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write a synthetic measurement set with a hidden mechanism (or
+    /// none), its truth and the model it was made against.
+    ///
+    /// The truth is the base model (the model with every mechanism the
+    /// design can hide switched off) with perturbed nuisance parameters
+    /// (hand size, strength, slack lengths, joint-angle offsets) plus the
+    /// hidden mechanism; noise: a per-trial offset, AR(1) noise and 1 %
+    /// outliers. DIR receives measurements.toml and the CSV files
+    /// (docs/measurements.md), truth.json and base-model.toml (diagnose
+    /// with `--model DIR/base-model.toml`).
+    Synth {
+        /// The design: grid (MCP, PIP, DIP torques over wrist x MCP in three
+        /// forearm orientations, 540 observations), one-wrist (MCP torques
+        /// at wrist 0 deg, three orientations), one-orientation (MCP torques
+        /// at wrist 0 deg, pronated), abduction (MCP abduction sweeps of
+        /// fingers 2-5, pronated and supinated), moment-arms (index muscles
+        /// over MCP, PIP, DIP sweeps).
+        #[arg(long, value_enum)]
+        experiment: ExperimentArg,
+        /// The hidden mechanism (one the design can hide: see `digitus
+        /// mechanisms`), or `none`.
+        #[arg(long, value_name = "NAME|none")]
+        hidden: String,
+        /// Amplitude of the hidden mechanism relative to its nominal value
+        /// (1 = nominal); drawn from its prior if omitted.
+        #[arg(long, value_name = "A", allow_negative_numbers = true)]
+        amplitude: Option<f64>,
+        /// Random seed.
+        #[arg(long, value_name = "S", default_value_t = 1)]
+        seed: u64,
+        /// No nuisance perturbations (size, strength and slack at 1, no
+        /// joint-angle offsets); the noise stays.
+        #[arg(long)]
+        no_nuisance: bool,
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The folder to write the set into (created if needed).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Compare a model with a measurement set as it is (nothing fitted):
+    /// RMSE per kind and subset, the worst observations, the residuals'
+    /// trends with the posture, and an HTML report.
+    ///
+    /// Values in report units: mm for moment arms and excursions, N m for
+    /// torques. --json prints {"points", "by_kind", "by_subset", "worst",
+    /// "trends", "report"} (docs/cli.md).
+    Compare {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The measurement set's folder (with measurements.toml).
+        #[arg(long, value_name = "DIR")]
+        data: PathBuf,
+        /// Folder of the HTML report (index.html).
+        #[arg(long, value_name = "DIR", default_value = "out/compare")]
+        out: PathBuf,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Find the mechanism a model lacks: fit its free parameters, screen
+    /// the mechanisms of the library by score tests (Holm-corrected),
+    /// confirm the best by refits scored on held-out trials.
+    ///
+    /// --auto adds the missing mechanism and repeats (at most 3 times) and
+    /// writes the model with the additions switched on as
+    /// DIR/model-after.toml. --json prints {"baseline": {"rmse",
+    /// "heldout_rmse", "rmse_over_sigma", "heldout_rmse_over_sigma"},
+    /// "candidates": [{"mechanism", "statistic", "p_value",
+    /// "predicted_rmse", "ambiguous_with", ...}], "verdict": "missing: NAME"
+    /// | "no missing effect detected"}, with --auto also "steps" and
+    /// "final" (docs/cli.md).
+    Diagnose {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The measurement set's folder (with measurements.toml).
+        #[arg(long, value_name = "DIR")]
+        data: PathBuf,
+        /// Folder of the HTML report (index.html) and, with --auto,
+        /// model-after.toml.
+        #[arg(long, value_name = "DIR", default_value = "out/diagnose")]
+        out: PathBuf,
+        /// Add the missing mechanism and diagnose again, until nothing is
+        /// missing (at most 3 additions).
+        #[arg(long)]
+        auto: bool,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Studies of the diagnosis on synthetic data.
+    Study {
+        /// The study.
+        #[command(subcommand)]
+        command: StudyCommand,
+    },
+}
+
+/// The designs of `digitus synth --experiment` (the study's designs:
+/// digitus-diagnose's `Experiment::named`).
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExperimentArg {
+    /// Passive index MCP, PIP and DIP torques, the MCP swept from -20 to
+    /// 90 deg at wrist -50, -25, 0, 25, 50 deg, forearm pronated, supinated
+    /// and neutral (540 observations).
+    Grid,
+    /// MCP torques at wrist 0 deg in the three orientations: the passive
+    /// muscle forces and the intrinsic joint structures confounded.
+    OneWrist,
+    /// MCP torques at wrist 0 deg, forearm pronated: gravity and the
+    /// intrinsic joint structures confounded.
+    OneOrientation,
+    /// MCP abduction torques of fingers 2-5, each swept from -15 to 15 deg
+    /// in steps of 3.75 deg, pronated and supinated.
+    Abduction,
+    /// Moment arms of the index muscles over 9 steps of the MCP, PIP and
+    /// DIP ranges.
+    MomentArms,
+}
+
+/// `digitus study ...`
+#[derive(Subcommand, Debug)]
+pub enum StudyCommand {
+    /// The blind study: synthetic sets with a hidden mechanism (or none),
+    /// each diagnosed by the model without it; how often is the hidden one
+    /// named? Prints the confusion matrix, detection power, accuracies and
+    /// false-alarm rate against issue 8's bars.
+    ///
+    /// Replicate k runs scenario k mod 12 with seed S + k. --json prints
+    /// {"rank1_accuracy", "ambiguity_set_accuracy", "false_alarm_rate",
+    /// "rmse_over_sigma_after", "per_mechanism": {name: {"rank1_accuracy",
+    /// "n"}}, "confusion": {hidden: {reported: count}}, ...}.
+    HiddenEffects {
+        /// Number of replicates.
+        #[arg(long, value_name = "N", default_value_t = 48)]
+        replicates: usize,
+        /// Seed of the first replicate.
+        #[arg(long, value_name = "S", default_value_t = 1)]
+        seed: u64,
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Print the result as JSON on stdout.
         #[arg(long)]
         json: bool,
     },

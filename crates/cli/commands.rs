@@ -1,7 +1,7 @@
 //! The commands: each takes parsed arguments and returns a [`Report`].
 
 use crate::Report;
-use crate::args::{Command, MuscleCommand, PathCommand};
+use crate::args::{Command, MuscleCommand, PathCommand, StudyCommand};
 use crate::load;
 use anyhow::{Context, Result, bail};
 use digitus_body::{AxisMotion, LandmarkIndex, MassSpec, SegmentIndex, Skeleton};
@@ -151,6 +151,59 @@ pub fn run(command: &Command) -> Result<Report> {
             allow_partial,
             json: _,
         } => import_osim(file, out.as_deref(), *allow_partial),
+        Command::Mechanisms { json: _ } => Ok(crate::diagnose::mechanisms()),
+        Command::Synth {
+            experiment,
+            hidden,
+            amplitude,
+            seed,
+            no_nuisance,
+            model,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::diagnose::synth(
+                &m,
+                *experiment,
+                hidden,
+                *amplitude,
+                *seed,
+                !*no_nuisance,
+                out,
+            )
+        }
+        Command::Compare {
+            model,
+            data,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::diagnose::compare(&m, data, out)
+        }
+        Command::Diagnose {
+            model,
+            data,
+            out,
+            auto,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::diagnose::diagnose(&m, data, out, *auto)
+        }
+        Command::Study {
+            command:
+                StudyCommand::HiddenEffects {
+                    replicates,
+                    seed,
+                    model,
+                    json: _,
+                },
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::diagnose::study_hidden_effects(&m, *replicates, *seed)
+        }
         Command::ImportUrdf { file, out, json: _ } => {
             let m = load::from_urdf(file)?;
             let c = m.compile()?;
@@ -369,6 +422,13 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::FitSlack { json, .. }
         | Command::Simulate { json, .. }
         | Command::Validate { json, .. }
+        | Command::Mechanisms { json }
+        | Command::Synth { json, .. }
+        | Command::Compare { json, .. }
+        | Command::Diagnose { json, .. }
+        | Command::Study {
+            command: StudyCommand::HiddenEffects { json, .. },
+        }
         | Command::Muscle {
             command: None,
             json,

@@ -6,6 +6,7 @@
 
 pub mod args;
 pub mod commands;
+pub mod diagnose;
 pub mod load;
 pub mod muscle;
 pub mod plot;

@@ -18,9 +18,10 @@
 //! effect does not pass for correlated noise; residuals, the free
 //! parameters' sensitivities X and each candidate's sensitivity Z at its
 //! off value are whitened with it, and the score statistic
-//! S = eᵀZ⊥(Z⊥ᵀZ⊥)⁺Z⊥ᵀe with Z⊥ = (I − P_X)Z is referred to χ²
-//! ([`score::score_test`]); p-values are Holm-corrected over the
-//! detectable candidates. Candidates whose orthogonalised sensitivities
+//! S = eᵀZ⊥(Z⊥ᵀZ⊥)⁺Z⊥ᵀe with Z⊥ = (I − P_X)Z, divided by the residual
+//! scale s² = eᵀe/(n − p) (so that a misfit the candidates do not explain
+//! does not pass for an effect), is referred to χ² ([`score::score_test`]);
+//! p-values are Holm-corrected over the detectable candidates. Candidates whose orthogonalised sensitivities
 //! have |cos| > 0.95 are ambiguous with each other.
 
 use crate::measure::MeasurementSet;
@@ -102,7 +103,8 @@ pub struct Fitted {
 pub struct Candidate {
     /// Mechanism name.
     pub mechanism: String,
-    /// Score statistic (χ² with `dof` degrees of freedom under H₀).
+    /// Score statistic over the residual scale s² (χ² with `dof` degrees
+    /// of freedom under H₀).
     pub statistic: Real,
     /// Degrees of freedom.
     pub dof: usize,
@@ -268,12 +270,53 @@ impl<'a> Data<'a> {
         free: &[usize],
         mask: Option<&[bool]>,
     ) -> Result<(Vec<Real>, Vec<Real>), DiagnoseError> {
+        self.fit_linear(free, mask).map(|(a, o, _)| (a, o))
+    }
+
+    /// [`Self::fit`], with the linearisation it ended on (within
+    /// [`OFFSET_SETTLED`] of the fitted offsets, or after six rounds).
+    fn fit_linear(
+        &self,
+        free: &[usize],
+        mask: Option<&[bool]>,
+    ) -> Result<(Vec<Real>, Vec<Real>, Linear), DiagnoseError> {
+        self.fit_from(free, mask, None)
+    }
+
+    /// [`Self::fit_linear`] starting from a linearisation of these data
+    /// (a fit of other parameters; it holds every mechanism's columns).
+    fn fit_from(
+        &self,
+        free: &[usize],
+        mask: Option<&[bool]>,
+        start: Option<(&[Real], Linear)>,
+    ) -> Result<(Vec<Real>, Vec<Real>, Linear), DiagnoseError> {
         let n_off = self.design.offset_coordinates.len();
         let mut a = self.evaluator.present.to_vec();
         let mut offsets = vec![0.0; n_off];
+        let mut given = None;
+        if let Some((a0, lin)) = start {
+            a = a0.to_vec();
+            offsets.clone_from(&lin.offsets);
+            given = Some(lin);
+        }
         let max_offset = Options::default().max_offset;
-        for _round in 0..4 {
-            let lin = Linear::at(self, &offsets)?;
+        let mut round = 0;
+        let mut previous: Option<Linear> = None;
+        loop {
+            round += 1;
+            // the first linearisation in full; later ones move its
+            // contributions to the new offsets and keep its derivatives (a
+            // chord method: the offsets' derivatives change little)
+            let lin = match (given.take(), previous.take()) {
+                (Some(l), _) => l,
+                (None, Some(p)) => Linear {
+                    c: self.evaluator.contributions(&self.design, &offsets)?,
+                    offsets: offsets.clone(),
+                    dc: p.dc,
+                },
+                (None, None) => Linear::at(self, &offsets)?,
+            };
             let free_here: Vec<usize> = free
                 .iter()
                 .copied()
@@ -287,11 +330,11 @@ impl<'a> Data<'a> {
                 .fold(0.0, Real::max);
             a = a_new;
             offsets = off_new;
-            if moved < 1e-5 {
-                break;
+            if moved < OFFSET_SETTLED || round == 6 {
+                return Ok((a, offsets, lin));
             }
+            previous = Some(lin);
         }
-        Ok((a, offsets))
     }
 
     /// RMSE [SI] and RMS over σ of residuals `r` on the rows `keep`,
@@ -322,24 +365,54 @@ impl<'a> Data<'a> {
     /// [`SLACK_RANGE`] of the cost of the fit linearised at the nominal
     /// shape's offsets) fitted too when they are among `free`.
     pub fn fitted_with_shape(&self, free: &[usize], folds: usize) -> Result<Fitted, DiagnoseError> {
+        self.fitted_with_shape_linear(free, folds, None)
+            .map(|(f, _)| f)
+    }
+
+    /// [`Self::fitted_with_shape`] with the final linearisation (on the
+    /// data at the fitted shape).
+    fn fitted_with_shape_linear(
+        &self,
+        free: &[usize],
+        folds: usize,
+        start: Option<(&[Real], Linear)>,
+    ) -> Result<(Fitted, Linear), DiagnoseError> {
         let passive = column("muscle_passive").filter(|m| free.contains(m));
         if passive.is_none() {
-            return self.fitted(free, folds);
+            let (a, offsets, lin) = self.fit_from(free, None, start)?;
+            let f = self.score_fit(free, folds, a, offsets, &lin)?;
+            return Ok((f, lin));
         }
-        let (a0, offsets) = self.fit(free, None)?;
+        let (a0, _, nominal) = self.fit_from(free, None, start)?;
         let cost = |slack: Real| -> Result<Real, DiagnoseError> {
+            // the contributions at this shape, their offset derivatives
+            // from the nominal shape's
             let data = self.with_slack(slack)?;
-            let lin = Linear::at(&data, &offsets)?;
+            let lin = Linear {
+                offsets: nominal.offsets.clone(),
+                c: self
+                    .evaluator
+                    .contributions(&data.design, &nominal.offsets)?,
+                dc: nominal.dc.clone(),
+            };
             let (a, o) = lin.fit(&data, &a0, free, None, Options::default().max_offset)?;
             let p = lin.predict(&data, &a, &o);
             Ok((0..p.len())
                 .map(|i| ((data.y[i] - p[i]) / data.sigma[i]).powi(2))
                 .sum())
         };
-        let slack = golden_section(&cost, SLACK_RANGE, 1e-4)?;
-        let mut f = self.with_slack(slack)?.fitted(free, folds)?;
-        f.slack = slack;
-        Ok(f)
+        let slack = golden_section(&cost, SLACK_RANGE, 5e-4)?;
+        let shaped = self.with_slack(slack)?;
+        let start = Linear {
+            offsets: nominal.offsets.clone(),
+            c: self
+                .evaluator
+                .contributions(&shaped.design, &nominal.offsets)?,
+            dc: nominal.dc.clone(),
+        };
+        let (a, offsets, lin) = shaped.fit_from(free, None, Some((&a0, start)))?;
+        let f = shaped.score_fit(free, folds, a, offsets, &lin)?;
+        Ok((f, lin))
     }
 
     /// The same data with the passive muscle forces' slack scale `slack`.
@@ -358,8 +431,22 @@ impl<'a> Data<'a> {
 
     /// Fit `free`, and score it on held-out trial groups.
     pub fn fitted(&self, free: &[usize], folds: usize) -> Result<Fitted, DiagnoseError> {
-        let (a, offsets) = self.fit(free, None)?;
-        let r = self.residuals(&a, &offsets)?;
+        let (a, offsets, lin) = self.fit_linear(free, None)?;
+        self.score_fit(free, folds, a, offsets, &lin)
+    }
+
+    /// The fit's residuals, RMSEs and held-out scores, from its final
+    /// linearisation.
+    fn score_fit(
+        &self,
+        free: &[usize],
+        folds: usize,
+        a: Vec<Real>,
+        offsets: Vec<Real>,
+        lin: &Linear,
+    ) -> Result<Fitted, DiagnoseError> {
+        let p = lin.predict(self, &a, &offsets);
+        let r: Vec<Real> = self.y.iter().zip(&p).map(|(y, p)| y - p).collect();
         let (rmse, rmse_over_sigma) = self.rms(&r, &|_| true);
         // held out: each fold's groups predicted from a fit to the rest,
         // linearised at the full fit's offsets
@@ -367,7 +454,6 @@ impl<'a> Data<'a> {
         let k = folds.min(n_groups);
         let mut held = vec![Real::NAN; r.len()];
         if k >= 2 {
-            let lin = Linear::at(self, &offsets)?;
             let free_here: Vec<usize> = free
                 .iter()
                 .copied()
@@ -407,7 +493,8 @@ impl<'a> Data<'a> {
 }
 
 /// The predictions linearised in the offsets at δ₀: contributions there
-/// and their derivatives (central differences, 0.05°).
+/// and their derivatives (forward differences, 0.05°).
+#[derive(Clone)]
 struct Linear {
     offsets: Vec<Real>,
     c: Contributions,
@@ -421,7 +508,12 @@ struct Linear {
 /// enters the screening as rows of its own.
 pub const OFFSET_PRIOR_SD: Real = 5.0 * std::f64::consts::PI / 180.0;
 
-/// Step of the offsets' central differences [rad].
+/// Offsets that moved less than this since the last linearisation have
+/// settled [rad]: 0.006°, whose second-order error in a torque is far
+/// below any noise.
+pub const OFFSET_SETTLED: Real = 1e-4;
+
+/// Step of the offsets' forward differences [rad].
 const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
 
 impl Linear {
@@ -431,25 +523,20 @@ impl Linear {
         let mut dc = Vec::with_capacity(offsets.len());
         for k in 0..offsets.len() {
             let mut plus = offsets.to_vec();
-            let mut minus = offsets.to_vec();
             plus[k] += OFFSET_STEP;
-            minus[k] -= OFFSET_STEP;
-            let (p, m) = (
-                ev.contributions(&data.design, &plus)?,
-                ev.contributions(&data.design, &minus)?,
-            );
+            let p = ev.contributions(&data.design, &plus)?;
             let diff = |a: &[Real], b: &[Real]| -> Vec<Real> {
                 a.iter()
                     .zip(b)
-                    .map(|(x, y)| (x - y) / (2.0 * OFFSET_STEP))
+                    .map(|(x, y)| (x - y) / OFFSET_STEP)
                     .collect()
             };
             dc.push(Contributions {
-                model: diff(&p.model, &m.model),
+                model: diff(&p.model, &c.model),
                 columns: p
                     .columns
                     .iter()
-                    .zip(&m.columns)
+                    .zip(&c.columns)
                     .map(|(x, y)| diff(x, y))
                     .collect(),
             });
@@ -620,7 +707,7 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         &vec![0.0; data.design.offset_coordinates.len()],
     )?;
     let free = data.base_free(&c0);
-    let baseline = data.fitted_with_shape(&free, options.folds)?;
+    let (baseline, lin) = data.fitted_with_shape_linear(&free, options.folds, None)?;
     // the screening at the fitted shape
     let shaped;
     let data = if baseline.slack != data.design.slack {
@@ -629,7 +716,6 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
     } else {
         data
     };
-    let lin = Linear::at(data, &baseline.offsets)?;
     let n = data.y.len();
     // the noise model from the fullest model's residuals (standardised)
     let mut full = free.clone();
@@ -732,7 +818,7 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
     let adjusted = score::holm(
         &detectable
             .iter()
-            .map(|&k| tests[k].p_value)
+            .map(|&k| tests[k].scaled_p_value)
             .collect::<Vec<_>>(),
     );
     // ambiguity: how well one candidate's effect is mimicked by the other's
@@ -781,7 +867,7 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         let name = MECHANISMS[m];
         out.push(Candidate {
             mechanism: name.into(),
-            statistic: t.statistic,
+            statistic: t.scaled_statistic,
             dof: t.dof,
             p_value: p,
             explained_share: t.explained_share,
@@ -826,7 +912,11 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         if let Some(m) = column(&c.mechanism) {
             let mut with = free.clone();
             with.push(m);
-            c.confirmed = Some(data.fitted_with_shape(&with, options.folds)?);
+            let start = Some((baseline.amplitudes.as_slice(), lin.clone()));
+            c.confirmed = Some(
+                data.fitted_with_shape_linear(&with, options.folds, start)?
+                    .0,
+            );
         }
     }
     let verdict = match out.first() {
