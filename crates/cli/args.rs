@@ -296,6 +296,11 @@ pub enum Command {
         /// joint-angle offsets); the noise stays.
         #[arg(long)]
         no_nuisance: bool,
+        /// Keep the model's mechanisms as they are in the truth's base
+        /// (the hidden one must be off in it); without it, every
+        /// mechanism the design can hide is switched off first.
+        #[arg(long)]
+        keep_model: bool,
         /// The model.
         #[command(flatten)]
         model: ModelArg,

@@ -158,6 +158,7 @@ pub fn run(command: &Command) -> Result<Report> {
             amplitude,
             seed,
             no_nuisance,
+            keep_model,
             model,
             out,
             json: _,
@@ -170,6 +171,7 @@ pub fn run(command: &Command) -> Result<Report> {
                 *amplitude,
                 *seed,
                 !*no_nuisance,
+                *keep_model,
                 out,
             )
         }

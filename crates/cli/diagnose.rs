@@ -239,6 +239,7 @@ pub fn synth(
     amplitude: Option<f64>,
     seed: u64,
     nuisance: bool,
+    keep_model: bool,
     out: &Path,
 ) -> Result<Report> {
     let exp = experiment(e)?;
@@ -268,7 +269,11 @@ pub fn synth(
         (None, Some(_)) => bail!("--amplitude needs a hidden mechanism (--hidden NAME)"),
         _ => {}
     }
-    let base = synth::base_model(model, &exp);
+    let base = if keep_model {
+        model.clone()
+    } else {
+        synth::base_model(model, &exp)
+    };
     let spec = Spec {
         experiment: exp.clone(),
         hidden: hidden.clone(),
@@ -385,10 +390,17 @@ pub fn synth(
         n.rho,
         100.0 * n.outliers
     );
+    let how = if keep_model {
+        "the model as given".to_string()
+    } else {
+        format!(
+            "every mechanism this design can hide switched off: {}",
+            hideable.join(", ")
+        )
+    };
     let _ = writeln!(
         text,
-        "the base model (every mechanism this design can hide switched off: {}) is {}; diagnose with:\n  digitus diagnose --model {} --data {}",
-        hideable.join(", "),
+        "the base model ({how}) is {}; diagnose with:\n  digitus diagnose --model {} --data {}",
         model_file.display(),
         model_file.display(),
         out.display()
@@ -1076,6 +1088,34 @@ pub fn diagnose(model: &Model, data: &Path, out: &Path, auto: bool) -> Result<Re
         set.unmasked().count(),
         set.trials.len()
     );
+    // where the model as given fails: the residuals' strongest trends and
+    // the worst subsets (digitus compare)
+    let cmp = digitus_diagnose::compare::compare(model, &set).with_context(ctx)?;
+    let _ = writeln!(text, "where the model as given fails (nothing fitted):");
+    for t in cmp.trends.iter().take(3) {
+        let _ = writeln!(
+            text,
+            "  the {} residual follows {}: r = {:+.2}, {:+.3e} {} per degree ({} observations)",
+            t.kind.name(),
+            t.coordinate,
+            t.correlation,
+            t.slope_per_deg,
+            t.kind.report_unit(),
+            t.n
+        );
+    }
+    for r in cmp.by_subset.iter().take(3) {
+        let _ = writeln!(
+            text,
+            "  worst subset {}: RMSE {:.3e} {} (bias {:+.3e}), {:.1} noise SDs",
+            r.subset,
+            r.rmse,
+            r.kind.report_unit(),
+            r.bias,
+            r.rmse_over_sd
+        );
+    }
+    text.push('\n');
     let mut messages = Vec::new();
     let mut json;
     let html;

@@ -305,17 +305,22 @@ impl<'a> Data<'a> {
         let mut previous: Option<Linear> = None;
         loop {
             round += 1;
-            // the first linearisation in full; later ones move its
-            // contributions to the new offsets and keep its derivatives (a
-            // chord method: the offsets' derivatives change little)
+            // a full linearisation where the offsets' derivatives were
+            // taken more than DERIVATIVES_VALID away; nearer, the
+            // contributions move to the new offsets and the derivatives stay
+            // (a chord method; its fixed point is the least-squares optimum
+            // only as far as the derivatives are right)
             let lin = match (given.take(), previous.take()) {
                 (Some(l), _) => l,
-                (None, Some(p)) => Linear {
-                    c: self.evaluator.contributions(&self.design, &offsets)?,
-                    offsets: offsets.clone(),
-                    dc: p.dc,
-                },
-                (None, None) => Linear::at(self, &offsets)?,
+                (None, Some(p)) if distance(&p.derivatives_at, &offsets) < DERIVATIVES_VALID => {
+                    Linear {
+                        c: self.evaluator.contributions(&self.design, &offsets)?,
+                        offsets: offsets.clone(),
+                        derivatives_at: p.derivatives_at,
+                        dc: p.dc,
+                    }
+                }
+                _ => Linear::at(self, &offsets)?,
             };
             let free_here: Vec<usize> = free
                 .iter()
@@ -390,6 +395,7 @@ impl<'a> Data<'a> {
             let data = self.with_slack(slack)?;
             let lin = Linear {
                 offsets: nominal.offsets.clone(),
+                derivatives_at: nominal.derivatives_at.clone(),
                 c: self
                     .evaluator
                     .contributions(&data.design, &nominal.offsets)?,
@@ -405,6 +411,7 @@ impl<'a> Data<'a> {
         let shaped = self.with_slack(slack)?;
         let start = Linear {
             offsets: nominal.offsets.clone(),
+            derivatives_at: nominal.derivatives_at.clone(),
             c: self
                 .evaluator
                 .contributions(&shaped.design, &nominal.offsets)?,
@@ -497,6 +504,8 @@ impl<'a> Data<'a> {
 #[derive(Clone)]
 struct Linear {
     offsets: Vec<Real>,
+    /// Where the derivatives `dc` were taken.
+    derivatives_at: Vec<Real>,
     c: Contributions,
     dc: Vec<Contributions>,
 }
@@ -512,6 +521,18 @@ pub const OFFSET_PRIOR_SD: Real = 5.0 * std::f64::consts::PI / 180.0;
 /// settled [rad]: 0.006°, whose second-order error in a torque is far
 /// below any noise.
 pub const OFFSET_SETTLED: Real = 1e-4;
+
+/// How far from where they were taken the offsets' derivatives are
+/// reused [rad]: 0.5°.
+pub const DERIVATIVES_VALID: Real = 0.5 * std::f64::consts::PI / 180.0;
+
+/// Largest difference of two offset vectors [rad].
+fn distance(a: &[Real], b: &[Real]) -> Real {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, Real::max)
+}
 
 /// Step of the offsets' forward differences [rad].
 const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
@@ -543,6 +564,7 @@ impl Linear {
         }
         Ok(Self {
             offsets: offsets.to_vec(),
+            derivatives_at: offsets.to_vec(),
             c,
             dc,
         })
@@ -577,12 +599,13 @@ impl Linear {
             .filter(|&i| mask.is_none_or(|m| m[i]))
             .collect();
         let n_off = self.offsets.len();
-        let problem = LinearProblem {
+        let mut problem = LinearProblem {
             lin: self,
             data,
             a0,
             free,
             rows: &rows,
+            weights: vec![1.0; rows.len()],
         };
         let mut start: Vec<Real> = free.iter().map(|&m| a0[m]).collect();
         start.extend(
@@ -597,14 +620,29 @@ impl Linear {
         if start.is_empty() {
             return Ok((a0.to_vec(), self.offsets.clone()));
         }
-        let fit = digitus_fit::levenberg_marquardt(
-            &problem,
-            &start,
-            &lower,
-            &upper,
-            &digitus_fit::Options::default(),
-        )
-        .map_err(|e| DiagnoseError::Fit(e.to_string()))?;
+        // iteratively reweighted: Huber weights (c = 2.5 robust SDs) from
+        // each fit's residuals, so that outliers do not pull the fit
+        let mut fit = None;
+        for _ in 0..HUBER_ROUNDS {
+            let f = digitus_fit::levenberg_marquardt(
+                &problem,
+                &start,
+                &lower,
+                &upper,
+                &digitus_fit::Options::default(),
+            )
+            .map_err(|e| DiagnoseError::Fit(e.to_string()))?;
+            let (a, off) = problem.unpack(&f.parameters);
+            let p = self.predict(data, &a, &off);
+            let u: Vec<Real> = rows
+                .iter()
+                .map(|&i| (data.y[i] - p[i]) / data.sigma[i])
+                .collect();
+            problem.weights = score::huber_weights(&u, score::HUBER_C);
+            start.clone_from(&f.parameters);
+            fit = Some(f);
+        }
+        let fit = fit.ok_or_else(|| DiagnoseError::Fit("no fit".into()))?;
         let mut a = a0.to_vec();
         for (j, &m) in free.iter().enumerate() {
             a[m] = fit.parameters[j];
@@ -619,7 +657,13 @@ struct LinearProblem<'a> {
     a0: &'a [Real],
     free: &'a [usize],
     rows: &'a [usize],
+    /// Huber weights of the rows (their residuals are scaled by √w).
+    weights: Vec<Real>,
 }
+
+/// Rounds of the reweighted fit: the first unweighted, then two with the
+/// Huber weights of the previous round's residuals.
+const HUBER_ROUNDS: usize = 3;
 
 impl LinearProblem<'_> {
     fn unpack(&self, p: &[Real]) -> (Vec<Real>, Vec<Real>) {
@@ -647,7 +691,7 @@ impl digitus_fit::Problem for LinearProblem<'_> {
         let (a, off) = self.unpack(p);
         let pred = self.lin.predict(self.data, &a, &off);
         for (k, &i) in self.rows.iter().enumerate() {
-            r[k] = (pred[i] - self.data.y[i]) / self.data.sigma[i];
+            r[k] = (pred[i] - self.data.y[i]) / self.data.sigma[i] * self.weights[k].sqrt();
         }
         let n = self.rows.len();
         for (k, o) in off.iter().enumerate() {
@@ -666,13 +710,14 @@ impl digitus_fit::Problem for LinearProblem<'_> {
                     for (d, s) in self.lin.dc.iter().zip(&steps) {
                         v += d.columns[m][i] * s;
                     }
-                    j[(k, col)] = v / self.data.sigma[i];
+                    j[(k, col)] = v / self.data.sigma[i] * self.weights[k].sqrt();
                 }
             }
             for (o, d) in self.lin.dc.iter().enumerate() {
                 let dp = ev.predict(d, &a);
                 for (k, &i) in self.rows.iter().enumerate() {
-                    j[(k, self.free.len() + o)] = dp[i] / self.data.sigma[i];
+                    j[(k, self.free.len() + o)] =
+                        dp[i] / self.data.sigma[i] * self.weights[k].sqrt();
                 }
             }
             // the prior's rows

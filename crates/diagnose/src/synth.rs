@@ -534,16 +534,16 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
             line: i + 2,
         })
         .collect();
+    // the set does not say what is hidden (the truth goes apart)
     let set = MeasurementSet {
-        name: format!(
-            "synthetic: {}, hidden {}",
-            spec.experiment.name(),
-            spec.hidden.as_deref().unwrap_or("none")
-        ),
+        name: format!("synthetic: {}", spec.experiment.name()),
         description: format!(
-            "digitus synth: truth = base model (size x{size:.3}, strength x{strength:.3}, slack x{slack:.3}) + {} at amplitude {amplitude:.3}; noise {:?}",
-            spec.hidden.as_deref().unwrap_or("nothing"),
-            spec.noise
+            "digitus synth: a truth model with nuisance perturbations and perhaps one hidden mechanism; noise: total SD {} mN m (torques), {} mm (moment arms), {:.0} % of the variance a per-trial offset, AR(1) rho {}, {:.0} % outliers",
+            spec.noise.torque_sd * 1e3,
+            spec.noise.moment_arm_sd * 1e3,
+            100.0 * spec.noise.offset_share,
+            spec.noise.rho,
+            100.0 * spec.noise.outliers
         ),
         source: format!("digitus synth, seed {}", spec.seed),
         dir: std::path::PathBuf::new(),

@@ -98,3 +98,31 @@ fn the_main_job_adds_the_passive_muscle_forces_and_the_error_falls_to_the_noise(
             .is_some_and(|m| m.enabled)
     );
 }
+
+#[test]
+fn the_bundled_example_is_the_generator_s_and_its_diagnosis_names_the_hidden_effect() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/hidden-effect");
+    let set = digitus_diagnose::measure::read(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let model = hand::default_hand();
+    let spec = Spec {
+        experiment: Experiment::passive_grid(),
+        hidden: Some("muscle_passive".into()),
+        amplitude: None,
+        noise: Noise::default(),
+        nuisance: true,
+        seed: 7,
+    };
+    let (fresh, _) = synthesize(&model, &spec).unwrap();
+    assert!(
+        set.same_data(&fresh),
+        "examples/hidden-effect is not what `digitus synth` makes"
+    );
+    let a = auto(&model, &set, &Options::default(), 3).unwrap();
+    assert_eq!(a.steps.len(), 1);
+    assert_eq!(a.steps[0].added, "muscle_passive");
+    assert!(
+        a.steps[0].heldout_rmse_over_sigma[1] < 1.15,
+        "{:?}",
+        a.steps
+    );
+}
