@@ -518,13 +518,13 @@ struct Linear {
 pub const OFFSET_PRIOR_SD: Real = 5.0 * std::f64::consts::PI / 180.0;
 
 /// Offsets that moved less than this since the last linearisation have
-/// settled [rad]: 0.006°, whose second-order error in a torque is far
+/// settled [rad]: 0.017°, whose second-order error in a torque is far
 /// below any noise.
-pub const OFFSET_SETTLED: Real = 1e-4;
+pub const OFFSET_SETTLED: Real = 3e-4;
 
 /// How far from where they were taken the offsets' derivatives are
-/// reused [rad]: 0.5°.
-pub const DERIVATIVES_VALID: Real = 0.5 * std::f64::consts::PI / 180.0;
+/// reused [rad]: 1°.
+pub const DERIVATIVES_VALID: Real = 1.0 * std::f64::consts::PI / 180.0;
 
 /// Largest difference of two offset vectors [rad].
 fn distance(a: &[Real], b: &[Real]) -> Real {
@@ -950,14 +950,24 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         }
     }
     out.sort_by(|a, b| b.statistic.total_cmp(&a.statistic));
+    // the refits start from the fullest model's offsets, linearised there:
+    // nearer each refit's optimum than the baseline's
+    let confirming = out.iter().take(options.confirm).any(|c| !c.undetectable);
+    let full_lin = if confirming {
+        Some(Linear::at(data, &of)?)
+    } else {
+        None
+    };
     for c in out.iter_mut().take(options.confirm) {
         if c.undetectable {
             continue;
         }
-        if let Some(m) = column(&c.mechanism) {
+        if let (Some(m), Some(full_lin)) = (column(&c.mechanism), &full_lin) {
             let mut with = free.clone();
             with.push(m);
-            let start = Some((baseline.amplitudes.as_slice(), lin.clone()));
+            let mut a0 = baseline.amplitudes.clone();
+            a0[m] = af[m];
+            let start = Some((a0.as_slice(), full_lin.clone()));
             c.confirmed = Some(
                 data.fitted_with_shape_linear(&with, options.folds, start)?
                     .0,
