@@ -393,14 +393,7 @@ impl<'a> Data<'a> {
             // the contributions at this shape, their offset derivatives
             // from the nominal shape's
             let data = self.with_slack(slack)?;
-            let lin = Linear {
-                offsets: nominal.offsets.clone(),
-                derivatives_at: nominal.derivatives_at.clone(),
-                c: self
-                    .evaluator
-                    .contributions(&data.design, &nominal.offsets)?,
-                dc: nominal.dc.clone(),
-            };
+            let lin = nominal.for_data(&data)?;
             let (a, o) = lin.fit(&data, &a0, free, None, Options::default().max_offset)?;
             let p = lin.predict(&data, &a, &o);
             Ok((0..p.len())
@@ -409,14 +402,7 @@ impl<'a> Data<'a> {
         };
         let slack = golden_section(&cost, SLACK_RANGE, 5e-4)?;
         let shaped = self.with_slack(slack)?;
-        let start = Linear {
-            offsets: nominal.offsets.clone(),
-            derivatives_at: nominal.derivatives_at.clone(),
-            c: self
-                .evaluator
-                .contributions(&shaped.design, &nominal.offsets)?,
-            dc: nominal.dc.clone(),
-        };
+        let start = nominal.for_data(&shaped)?;
         let (a, offsets, lin) = shaped.fit_from(free, None, Some((&a0, start)))?;
         let f = shaped.score_fit(free, folds, a, offsets, &lin)?;
         Ok((f, lin))
@@ -567,6 +553,18 @@ impl Linear {
             derivatives_at: offsets.to_vec(),
             c,
             dc,
+        })
+    }
+
+    /// The same linearisation for other data of the same design (another
+    /// shape of a mechanism): their contributions at the same offsets, the
+    /// derivatives kept.
+    fn for_data(&self, data: &Data) -> Result<Self, DiagnoseError> {
+        Ok(Self {
+            offsets: self.offsets.clone(),
+            derivatives_at: self.derivatives_at.clone(),
+            c: data.evaluator.contributions(&data.design, &self.offsets)?,
+            dc: self.dc.clone(),
         })
     }
 
