@@ -309,7 +309,7 @@ impl Evaluator {
             let coord_index = |name: &str| {
                 sk.coordinate(name).map(|c| c.index()).ok_or_else(|| {
                     unknown(format!(
-                        "unknown coordinate '{name}' {}",
+                        "unknown coordinate '{name}'{}",
                         digitus_model::suggestion(name, &names)
                     ))
                 })
