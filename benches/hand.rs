@@ -1,7 +1,9 @@
 //! The default hand's muscles (issue 7): every muscle's length and all its
-//! moment arms at one posture (forward kinematics included), with wrapping
-//! and, as the baseline in the same process, via points only (seed 003's
-//! VIA configuration); and the whole moment-arm validation run.
+//! moment arms at one posture (forward kinematics included, all muscles at
+//! once by `muscles_geometry`, and one at a time), with wrapping and, as the
+//! baseline in the same process, via points only (seed 003's VIA
+//! configuration), and with the wrist extended (the long flexors on their
+//! carpal ellipsoid); and the whole moment-arm validation run.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use digitus_model::hand;
@@ -29,6 +31,17 @@ fn bench(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
+                black_box(
+                    cm.muscles_geometry(&poses)
+                        .unwrap_or_else(|e| panic!("{e}")),
+                )
+            })
+        });
+        // the same one muscle at a time (a lumbrical evaluates its host's
+        // path again)
+        g.bench_function(format!("{name}_per_muscle"), |b| {
+            b.iter(|| {
+                let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
                 for k in 0..cm.muscles.len() {
                     black_box(
                         cm.muscle_geometry(&poses, k)
@@ -38,8 +51,28 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    g.finish();
+    // the wrist extended 30°: the long flexors wrap the volar carpus, an
+    // ellipsoid (an iterative geodesic), not a cylinder
     let cm = wrap_model.compile().unwrap_or_else(|e| panic!("{e}"));
+    let s = &cm.skeleton;
+    let mut q = s.default_q();
+    for (n, v) in [
+        ("wrist_flex", -0.52),
+        ("mcp2_flex", 0.8),
+        ("pip2_flex", 0.6),
+    ] {
+        q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
+    }
+    g.bench_function("wrapping_wrist_extended", |b| {
+        b.iter(|| {
+            let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
+            black_box(
+                cm.muscles_geometry(&poses)
+                    .unwrap_or_else(|e| panic!("{e}")),
+            )
+        })
+    });
+    g.finish();
     c.bench_function("validation_run", |b| {
         b.iter(|| black_box(digitus_validate::validate(&cm).unwrap_or_else(|e| panic!("{e}"))))
     });

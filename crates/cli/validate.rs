@@ -47,9 +47,7 @@ fn geometry_time(c: &CompiledModel) -> Result<Real> {
         let mut n = 0;
         while start.elapsed().as_secs_f64() < 0.01 {
             for p in &postures {
-                for m in 0..c.muscles.len() {
-                    std::hint::black_box(c.muscle_geometry(p, m)?);
-                }
+                std::hint::black_box(c.muscles_geometry(p)?);
                 n += 1;
             }
         }
@@ -303,11 +301,11 @@ fn drawing(c: &CompiledModel) -> Result<String> {
             bones.push((a, b));
         }
     }
-    let mut paths: Vec<Vec<Vec3>> = Vec::new();
-    for m in 0..c.muscles.len() {
-        let g = c.muscle_geometry(&poses, m)?;
-        paths.push(g.state.nodes.iter().map(|n| n.position).collect());
-    }
+    let paths: Vec<Vec<Vec3>> = c
+        .muscles_geometry(&poses)?
+        .iter()
+        .map(|g| g.state.nodes.iter().map(|n| n.position).collect())
+        .collect();
     // the hand's extent, so the forearm's far origins do not squeeze it
     let hand: Vec<Vec3> = bones.iter().flat_map(|(a, b)| [*a, *b]).collect();
     let (mut min, mut max) = (Vec3::repeat(Real::MAX), Vec3::repeat(Real::MIN));

@@ -12,6 +12,21 @@ use digitus_math::spatial::Motion;
 use digitus_math::{DMat, Iso3, Real, Unit3, Vec3};
 use nalgebra::{Translation3, UnitQuaternion};
 
+/// Where node `i` belongs in `open` (sorted by node index): after every
+/// entry of index ≤ i (searched from the end, where a path's next load
+/// usually goes).
+fn sorted_position(open: &[(usize, Vec3, Vec3)], i: usize) -> usize {
+    let mut at = open.len();
+    while at > 0 && open[at - 1].0 > i {
+        at -= 1;
+    }
+    at
+}
+
+/// Nodes with a pending load that [`Skeleton::add_points_jacobian_transpose`]
+/// tracks without allocating (beyond: a pass over the whole tree).
+const OPEN_NODES: usize = 8;
+
 /// World poses of a skeleton at one posture.
 #[derive(Clone, Debug)]
 pub struct Poses {
@@ -85,6 +100,7 @@ impl Skeleton {
     }
 
     /// World pose of a segment frame, x_gb.
+    #[inline]
     pub fn segment_pose(&self, poses: &Poses, s: SegmentIndex) -> Iso3 {
         poses.nodes[self.segment_node[s.0]]
     }
@@ -99,8 +115,9 @@ impl Skeleton {
     }
 
     /// World position of a point given in a segment frame [m].
+    #[inline]
     pub fn point_position(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> Vec3 {
-        (self.segment_pose(poses, s) * nalgebra::Point3::from(*p_b)).coords
+        (poses.nodes[self.segment_node[s.0]] * nalgebra::Point3::from(*p_b)).coords
     }
 
     /// World centre of mass of a segment [m].
@@ -169,30 +186,135 @@ impl Skeleton {
     /// One pass up the tree: each node collects the sum F = Σ wᵢ and the
     /// moment M = Σ pᵢ × wᵢ of everything it carries, and each axis, with
     /// spatial motion (ω, v_O) per unit coordinate rate, adds ω·M + v_O·F
-    /// (since w·(v_O + ω × p) = v_O·w + ω·(p × w)). O(points + nodes),
-    /// against O(points × depth) for the Jacobians one by one: the hot
-    /// loop of moment arms, a path's length gradient.
+    /// (since w·(v_O + ω × p) = v_O·w + ω·(p × w)). The pass visits only
+    /// the nodes between the points' segments and the root, deepest first
+    /// (a path loads a few segments of the tree): O(points + depth ×
+    /// segments loaded), against O(points × depth) for the Jacobians one by
+    /// one: the hot loop of moment arms, a path's length gradient.
     pub fn add_points_jacobian_transpose(
         &self,
         poses: &Poses,
         points: impl IntoIterator<Item = (SegmentIndex, Vec3, Vec3)>,
         grad: &mut [Real],
     ) {
+        // (node, F, M) of the nodes with a load not yet passed up, sorted
+        // by node index; parents precede their children in `nodes`, so the
+        // last entry carries its whole subtree once every deeper entry has
+        // been passed up to it
+        let mut open = [(0usize, Vec3::zeros(), Vec3::zeros()); OPEN_NODES];
+        let mut len = 0;
+        // open[at] is the load of the last point's node, held in (f, m)
+        // while the next points are on the same node
+        let (mut at, mut f, mut m) = (usize::MAX, Vec3::zeros(), Vec3::zeros());
+        let mut points = points.into_iter();
+        while let Some((s, p, w)) = points.next() {
+            let i = self.segment_node[s.0];
+            if at < len && open[at].0 == i {
+                f += w;
+                m += p.cross(&w);
+                continue;
+            }
+            if at < len {
+                open[at].1 = f;
+                open[at].2 = m;
+            }
+            let k = sorted_position(&open[..len], i);
+            if k > 0 && open[k - 1].0 == i {
+                at = k - 1;
+                f = open[at].1 + w;
+                m = open[at].2 + p.cross(&w);
+                continue;
+            }
+            if len == OPEN_NODES {
+                // loads on many nodes: the whole tree at once
+                let collected = open.iter().map(|e| (e.0, e.1, e.2));
+                return self.add_loads_dense(poses, collected, (i, p, w), points, grad);
+            }
+            if k < len {
+                open[k..=len].rotate_right(1);
+            }
+            open[k].0 = i;
+            len += 1;
+            (at, f, m) = (k, w, p.cross(&w));
+        }
+        if at < len {
+            open[at].1 = f;
+            open[at].2 = m;
+        }
+        // pass the loads up, the deepest first: it rides up in (i, f, m)
+        // while it stays the deepest
+        while len > 0 {
+            len -= 1;
+            let (mut i, f, m) = open[len];
+            loop {
+                self.add_axis_load(poses, i, &f, &m, grad);
+                let Some(p) = self.nodes[i].parent else {
+                    break;
+                };
+                match len.checked_sub(1).map(|t| open[t].0) {
+                    // into the parent's load, which goes next
+                    Some(d) if d == p => {
+                        open[len - 1].1 += f;
+                        open[len - 1].2 += m;
+                        break;
+                    }
+                    // a deeper load goes first: this one waits at the parent
+                    Some(d) if d > p => {
+                        let k = sorted_position(&open[..len], p);
+                        if k > 0 && open[k - 1].0 == p {
+                            open[k - 1].1 += f;
+                            open[k - 1].2 += m;
+                        } else {
+                            open[k..=len].rotate_right(1);
+                            open[k] = (p, f, m);
+                            len += 1;
+                        }
+                        break;
+                    }
+                    _ => i = p,
+                }
+            }
+        }
+    }
+
+    /// grad_c += ∂a/∂q (ω·M + v_O·F) for the axis moving node `i`, if any.
+    #[inline]
+    fn add_axis_load(&self, poses: &Poses, i: usize, f: &Vec3, m: &Vec3, grad: &mut [Real]) {
+        if let Some(k) = self.nodes[i].axis {
+            let (_, da, _, c) = poses.axis[k];
+            let sv = &poses.subspace[k];
+            grad[c] += da * (sv.angular.dot(m) + sv.linear.dot(f));
+        }
+    }
+
+    /// [`Self::add_points_jacobian_transpose`] over the whole tree, for
+    /// loads on more than `OPEN_NODES` nodes: the loads collected so far,
+    /// the point that did not fit and the points still to come.
+    fn add_loads_dense(
+        &self,
+        poses: &Poses,
+        collected: impl Iterator<Item = (usize, Vec3, Vec3)>,
+        next: (usize, Vec3, Vec3),
+        rest: impl Iterator<Item = (SegmentIndex, Vec3, Vec3)>,
+        grad: &mut [Real],
+    ) {
         let n = self.nodes.len();
         let mut force = vec![Vec3::zeros(); n];
         let mut moment = vec![Vec3::zeros(); n];
-        for (s, p, w) in points {
+        for (i, f, m) in collected {
+            force[i] = f;
+            moment[i] = m;
+        }
+        let (i, p, w) = next;
+        force[i] += w;
+        moment[i] += p.cross(&w);
+        for (s, p, w) in rest {
             let i = self.segment_node[s.0];
             force[i] += w;
             moment[i] += p.cross(&w);
         }
-        // parents precede their children in `nodes`
         for i in (0..n).rev() {
-            if let Some(k) = self.nodes[i].axis {
-                let (_, da, _, c) = poses.axis[k];
-                let sv = &poses.subspace[k];
-                grad[c] += da * (sv.angular.dot(&moment[i]) + sv.linear.dot(&force[i]));
-            }
+            self.add_axis_load(poses, i, &force[i], &moment[i], grad);
             if let Some(p) = self.nodes[i].parent {
                 let (f, m) = (force[i], moment[i]);
                 force[p] += f;
@@ -206,12 +328,17 @@ impl Skeleton {
     pub fn point_jacobian(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> DMat {
         let p = self.point_position(poses, s, p_b);
         let mut j = DMat::zeros(3, self.n_coordinates());
-        for k in self.ancestor_axes(s) {
-            let (_, da, _, c) = poses.axis[k];
-            let v = poses.subspace[k].point_velocity(&p) * da;
-            for r in 0..3 {
-                j[(r, c)] += v[r];
+        // the axes from the segment up to the root (as ancestor_axes)
+        let mut n = Some(self.segment_node[s.0]);
+        while let Some(i) = n {
+            if let Some(k) = self.nodes[i].axis {
+                let (_, da, _, c) = poses.axis[k];
+                let v = poses.subspace[k].point_velocity(&p) * da;
+                for r in 0..3 {
+                    j[(r, c)] += v[r];
+                }
             }
+            n = self.nodes[i].parent;
         }
         j
     }

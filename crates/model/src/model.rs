@@ -457,6 +457,64 @@ impl CompiledModel {
         self.muscle_geometry_with(poses, m, false)
     }
 
+    /// Length and moment arms of every muscle at `poses`, in the model's
+    /// order: [`muscle_geometry`](Self::muscle_geometry) of each, with each
+    /// path evaluated once (a muscle that originates on a tendon reuses
+    /// its host's evaluated path). An error is that of the first muscle,
+    /// in the model's order, whose geometry fails.
+    pub fn muscles_geometry(&self, poses: &Poses) -> Result<Vec<MuscleGeometry>, PathError> {
+        self.muscles_geometry_with(poses, true)
+    }
+
+    /// [`muscles_geometry`](Self::muscles_geometry) with the origins of the
+    /// muscles that originate on a tendon held where they are, as
+    /// [`muscle_geometry_origin_held`](Self::muscle_geometry_origin_held).
+    pub fn muscles_geometry_origin_held(
+        &self,
+        poses: &Poses,
+    ) -> Result<Vec<MuscleGeometry>, PathError> {
+        self.muscles_geometry_with(poses, false)
+    }
+
+    fn muscles_geometry_with(
+        &self,
+        poses: &Poses,
+        origin_slides: bool,
+    ) -> Result<Vec<MuscleGeometry>, PathError> {
+        let n = self.muscles.len();
+        let mut out: Vec<MuscleGeometry> = Vec::with_capacity(n);
+        // hosts evaluated before their turn, for a muscle listed before them
+        let mut ahead: Vec<(usize, MuscleGeometry)> = Vec::new();
+        for m in 0..n {
+            if let Some(k) = ahead.iter().position(|(i, _)| *i == m) {
+                out.push(ahead.swap_remove(k).1);
+                continue;
+            }
+            let g = match self.muscles[m].origin_on {
+                // a host that originates on a tendon itself is evaluated
+                // from its own origin point, as muscle_geometry does
+                Some((host, distal)) if self.muscles[host].origin_on.is_none() => {
+                    if host > m && !ahead.iter().any(|(i, _)| *i == host) {
+                        let h = self.muscle_geometry_with(poses, host, origin_slides)?;
+                        ahead.push((host, h));
+                    }
+                    let hs = match out.get(host) {
+                        Some(h) => &h.state,
+                        None => ahead
+                            .iter()
+                            .find(|(i, _)| *i == host)
+                            .map(|(_, h)| &h.state)
+                            .unwrap_or_else(|| unreachable!("the host is evaluated")),
+                    };
+                    self.tendon_origin_geometry(poses, m, host, distal, hs, origin_slides)?
+                }
+                _ => self.muscle_geometry_with(poses, m, origin_slides)?,
+            };
+            out.push(g);
+        }
+        Ok(out)
+    }
+
     fn muscle_geometry_with(
         &self,
         poses: &Poses,
@@ -465,31 +523,37 @@ impl CompiledModel {
     ) -> Result<MuscleGeometry, PathError> {
         let sk = &self.skeleton;
         let mp = &self.muscles[m];
-        let (state, grad) = match mp.origin_on {
+        match mp.origin_on {
             None => {
                 let state = mp.path.evaluate(sk, poses, None)?;
                 let grad = mp.path.length_gradient(sk, poses, &state);
-                (state, grad)
+                Ok(geometry(state, grad))
             }
             Some((host, distal)) => {
-                let h = &self.muscles[host].path;
-                let hs = h.evaluate(sk, poses, None)?;
-                let tp = tendon_point(h, sk, poses, &hs, distal)?;
-                let state = mp.path.evaluate_from(sk, poses, Some(tp.position), None)?;
-                let grad = mp.path.length_gradient_from(
-                    sk,
-                    poses,
-                    &state,
-                    origin_slides.then_some(&tp.jacobian),
-                );
-                (state, grad)
+                let hs = self.muscles[host].path.evaluate(sk, poses, None)?;
+                self.tendon_origin_geometry(poses, m, host, distal, &hs, origin_slides)
             }
-        };
-        Ok(MuscleGeometry {
-            length: state.length,
-            moment_arms: grad.into_iter().map(|g| -g).collect(),
-            state,
-        })
+        }
+    }
+
+    /// The geometry of muscle `m`, which originates on the tendon of
+    /// `host` at `distal` [m] from its insertion, given the host's state.
+    fn tendon_origin_geometry(
+        &self,
+        poses: &Poses,
+        m: usize,
+        host: usize,
+        distal: Real,
+        host_state: &PathState,
+        origin_slides: bool,
+    ) -> Result<MuscleGeometry, PathError> {
+        let sk = &self.skeleton;
+        let path = &self.muscles[m].path;
+        let tp = tendon_point(&self.muscles[host].path, sk, poses, host_state, distal)?;
+        let state = path.evaluate_from(sk, poses, Some(tp.position), None)?;
+        let jacobian = origin_slides.then_some(&tp.jacobian);
+        let grad = path.length_gradient_from(sk, poses, &state, jacobian);
+        Ok(geometry(state, grad))
     }
 
     /// The free coordinates muscle `m` crosses: those of the joints between
@@ -545,6 +609,18 @@ impl CompiledModel {
     }
 }
 
+/// A muscle's geometry from its evaluated path and length gradient ∂L/∂q.
+fn geometry(state: PathState, mut grad: Vec<Real>) -> MuscleGeometry {
+    for g in &mut grad {
+        *g = -*g;
+    }
+    MuscleGeometry {
+        length: state.length,
+        moment_arms: grad,
+        state,
+    }
+}
+
 /// "unknown WHAT 'name', did you mean 'x'?"
 fn unknown<'a>(what: &str, name: &str, known: impl Iterator<Item = &'a str>) -> String {
     let known: Vec<&str> = known.collect();
@@ -572,4 +648,114 @@ fn edit_distance(a: &str, b: &str) -> usize {
         prev = cur;
     }
     prev[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hand;
+    use rand::{Rng, SeedableRng};
+
+    fn random_postures(sk: &Skeleton, n: usize, seed: u64) -> Vec<Vec<Real>> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut out = vec![sk.default_q()];
+        for _ in 0..n {
+            let mut q: Vec<Real> = sk
+                .coordinates()
+                .iter()
+                .map(|c| rng.random_range(c.range[0]..=c.range[1]))
+                .collect();
+            sk.apply_couplers(&mut q);
+            out.push(q);
+        }
+        out
+    }
+
+    fn same(a: &MuscleGeometry, b: &MuscleGeometry) -> bool {
+        a.length.to_bits() == b.length.to_bits()
+            && a.moment_arms.len() == b.moment_arms.len()
+            && a.moment_arms
+                .iter()
+                .zip(&b.moment_arms)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+            && a.state == b.state
+    }
+
+    /// All muscles at once are each muscle on its own, bit for bit (the
+    /// lumbricals reuse their host's path), with the origins on tendons
+    /// sliding and held, with wrapping and without.
+    #[test]
+    fn all_muscles_at_once_equal_one_at_a_time() {
+        let wrap = hand::default_hand();
+        let mut via = wrap.clone();
+        via.set_enabled("wrapping", false)
+            .unwrap_or_else(|e| panic!("{e}"));
+        for m in [wrap, via] {
+            let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
+            assert!(c.muscles.iter().any(|mp| mp.origin_on.is_some()));
+            let sk = &c.skeleton;
+            for q in random_postures(sk, 20, 5) {
+                let poses = sk.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+                let one = |m| c.muscle_geometry(&poses, m);
+                let held = |m| c.muscle_geometry_origin_held(&poses, m);
+                for (all, each) in [
+                    (c.muscles_geometry(&poses), &one as &dyn Fn(usize) -> _),
+                    (c.muscles_geometry_origin_held(&poses), &held),
+                ] {
+                    // the first failure in the model's order, or all
+                    let expected: Result<Vec<_>, _> = (0..c.muscles.len()).map(each).collect();
+                    match (all, expected) {
+                        (Ok(all), Ok(expected)) => {
+                            assert_eq!(all.len(), expected.len());
+                            assert!(all.iter().zip(&expected).all(|(a, b)| same(a, b)));
+                        }
+                        (Err(a), Err(b)) => assert_eq!(a, b),
+                        (a, b) => panic!("{:?} against {:?}", a.err(), b.err()),
+                    }
+                }
+            }
+        }
+    }
+
+    /// The one pass up the tree of `add_points_jacobian_transpose` (on
+    /// the nodes of the loads only, or, for loads on many segments, on the
+    /// whole tree) is Σ Jᵀw of the point Jacobians.
+    #[test]
+    fn points_jacobian_transpose_equals_point_jacobians() {
+        let c = hand::default_hand()
+            .compile()
+            .unwrap_or_else(|e| panic!("{e}"));
+        let sk = &c.skeleton;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let n_seg = sk.segments().len();
+        for q in random_postures(sk, 10, 7) {
+            let poses = sk.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+            for count in [1, 3, 8, 12, 40] {
+                let loads: Vec<(SegmentIndex, Vec3, Vec3)> = (0..count)
+                    .map(|_| {
+                        let s = SegmentIndex(rng.random_range(0..n_seg));
+                        let mut v = || Vec3::from_fn(|_, _| rng.random_range(-0.1..0.1));
+                        let (p_b, w) = (v(), v());
+                        (s, sk.point_position(&poses, s, &p_b), w)
+                    })
+                    .collect();
+                let mut grad = vec![0.0; sk.n_coordinates()];
+                sk.add_points_jacobian_transpose(&poses, loads.iter().copied(), &mut grad);
+                let mut expected = vec![0.0; sk.n_coordinates()];
+                for (s, p, w) in &loads {
+                    let x = sk.segment_pose(&poses, *s);
+                    let p_b = x
+                        .inverse_transform_point(&nalgebra::Point3::from(*p))
+                        .coords;
+                    let j = sk.point_jacobian(&poses, *s, &p_b);
+                    for (k, e) in expected.iter_mut().enumerate() {
+                        *e += w.x * j[(0, k)] + w.y * j[(1, k)] + w.z * j[(2, k)];
+                    }
+                }
+                for (g, e) in grad.iter().zip(&expected) {
+                    assert!((g - e).abs() <= 1e-12 * (1.0 + e.abs()), "{g} against {e}");
+                }
+            }
+        }
+    }
 }

@@ -211,11 +211,15 @@ pub enum PathError {
 /// inside its obstacle (turned into `Contact::skipped_end_inside`).
 const SKIPPED: usize = usize::MAX;
 
+/// Nodes of a path whose length gradient needs no heap scratch.
+const STACK_NODES: usize = 32;
+
 /// Maximum sweeps of the coupled solve of consecutive obstacles.
 const MAX_SWEEPS: usize = 200;
 
+#[inline]
 fn point_world(sk: &Skeleton, poses: &Poses, p: &PathPoint) -> Vec3 {
-    let local = match &p.kind {
+    match &p.kind {
         PointKind::Moving { components } => {
             let mut v = p.position;
             for (k, c) in components.iter().enumerate() {
@@ -223,11 +227,10 @@ fn point_world(sk: &Skeleton, poses: &Poses, p: &PathPoint) -> Vec3 {
                     v[k] = f.value(poses.q()[coord.index()]);
                 }
             }
-            v
+            sk.point_position(poses, p.segment, &v)
         }
-        _ => p.position,
-    };
-    sk.point_position(poses, p.segment, &local)
+        _ => sk.point_position(poses, p.segment, &p.position),
+    }
 }
 
 impl Path {
@@ -286,15 +289,17 @@ impl Path {
 
     /// Active point indices at posture q.
     fn active_points(&self, q: &[Real]) -> Vec<usize> {
-        (0..self.points.len())
-            .filter(|&i| match &self.points[i].kind {
+        let mut active = Vec::with_capacity(self.points.len());
+        active.extend(
+            (0..self.points.len()).filter(|&i| match &self.points[i].kind {
                 PointKind::Conditional { coordinate, range } => {
                     let v = q[coordinate.index()];
                     v >= range[0] && v <= range[1]
                 }
                 _ => true,
-            })
-            .collect()
+            }),
+        );
+        active
     }
 
     /// Evaluate the path at the posture of `poses`. `warm` (optional)
@@ -316,19 +321,26 @@ impl Path {
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<Vec3>,
-        warm: Option<&mut PathWarm>,
+        mut warm: Option<&mut PathWarm>,
     ) -> Result<PathState, PathError> {
         let active = self.active_points(poses.q());
-        let mut scratch = PathWarm::default();
-        let warm = warm.unwrap_or(&mut scratch);
-        warm.wraps.resize(self.obstacles.len(), None);
-        let mut nodes = Vec::new();
+        // without a warm-start memory every wrap starts cold: each obstacle
+        // lies on one stretch, so no solution of this evaluation is reused
+        // within it
+        if let Some(w) = warm.as_deref_mut() {
+            w.wraps.resize(self.obstacles.len(), None);
+        }
+        let mut nodes = Vec::with_capacity(active.len() + 2 * self.obstacles.len());
         let mut contacts = Vec::with_capacity(self.obstacles.len());
         let mut sweeps_total = 0;
+        // the world position of the current point when the stretch before
+        // it needed it already
+        let mut reached: Option<Vec3> = None;
         for (k, &i) in active.iter().enumerate() {
             let p = &self.points[i];
-            let start = match origin {
-                Some(o) if k == 0 => o,
+            let start = match (origin, reached.take()) {
+                (Some(o), _) if k == 0 => o,
+                (_, Some(x)) => x,
                 _ => point_world(sk, poses, p),
             };
             nodes.push(Node {
@@ -341,44 +353,41 @@ impl Path {
                 break;
             };
             // obstacles on this stretch: those following a point in [i, next)
-            let obs: Vec<usize> = (0..self.obstacles.len())
-                .filter(|&j| self.obstacles[j].after >= i && self.obstacles[j].after < next)
-                .collect();
-            if obs.is_empty() {
+            let mut on = (0..self.obstacles.len())
+                .filter(|&j| self.obstacles[j].after >= i && self.obstacles[j].after < next);
+            let Some(first) = on.next() else {
                 continue;
-            }
+            };
             let end = point_world(sk, poses, &self.points[next]);
-            let (wraps, sweeps) = self.solve_stretch(sk, poses, &obs, start, end, warm)?;
-            sweeps_total += sweeps;
-            for (j, (w, x)) in obs.iter().zip(wraps) {
-                let o = &self.obstacles[*j].obstacle;
-                let to_world = |p: &Vec3| (x * nalgebra::Point3::from(*p)).coords;
-                let (enter, exit) = (to_world(&w.enter), to_world(&w.exit));
-                if w.in_contact {
-                    nodes.push(Node {
-                        position: enter,
-                        segment: o.segment,
-                        point: None,
-                        surface_after: w.surface_length,
-                    });
-                    nodes.push(Node {
-                        position: exit,
-                        segment: o.segment,
-                        point: None,
-                        surface_after: 0.0,
-                    });
+            reached = Some(end);
+            match on.next() {
+                None => {
+                    // one obstacle: wrapped directly
+                    let x = self.obstacle_frame(sk, poses, first);
+                    let w_start = warm.as_deref().and_then(|w| w.wraps[first].as_ref());
+                    let q = self.query(first, &x, &start, &end, w_start);
+                    let result = wrap(&self.obstacles[first].obstacle.shape, &q);
+                    // the wrap is read where it was written (moving it
+                    // costs more than the bookkeeping that reads it)
+                    let skipped;
+                    let w = match &result {
+                        Ok(w) => w,
+                        Err(error) => {
+                            skipped = self.wrap_failed(first, &q, error)?;
+                            &skipped
+                        }
+                    };
+                    self.record(first, w, &x, &mut nodes, &mut contacts, warm.as_deref_mut());
                 }
-                let skipped = w.iterations == SKIPPED;
-                contacts.push(Contact {
-                    obstacle: *j,
-                    in_contact: w.in_contact,
-                    enter,
-                    exit,
-                    wrap_angle: w.wrap_angle,
-                    iterations: if skipped { 0 } else { w.iterations },
-                    skipped_end_inside: skipped,
-                });
-                warm.wraps[*j] = Some(w.warm.clone());
+                Some(second) => {
+                    let obs: Vec<usize> = [first, second].into_iter().chain(on).collect();
+                    let (wraps, sweeps) =
+                        self.solve_stretch(sk, poses, &obs, start, end, warm.as_deref())?;
+                    sweeps_total += sweeps;
+                    for (j, (w, x)) in obs.iter().zip(wraps) {
+                        self.record(*j, &w, &x, &mut nodes, &mut contacts, warm.as_deref_mut());
+                    }
+                }
             }
         }
         contacts.sort_by_key(|c| c.obstacle);
@@ -393,9 +402,116 @@ impl Path {
         })
     }
 
-    /// Wrap the obstacles `obs` between world points `start` and `end`:
-    /// one obstacle directly, several by sweeps in which each is wrapped
-    /// between its neighbours' current contact points until they settle.
+    /// World frame of obstacle `j`.
+    #[inline]
+    fn obstacle_frame(&self, sk: &Skeleton, poses: &Poses, j: usize) -> Iso3 {
+        let o = &self.obstacles[j].obstacle;
+        sk.segment_pose(poses, o.segment) * o.frame
+    }
+
+    /// The wrap query of obstacle `j` (world frame `x`) between world
+    /// points `a` and `b`.
+    #[inline(always)]
+    fn query<'w>(
+        &self,
+        j: usize,
+        x: &Iso3,
+        a: &Vec3,
+        b: &Vec3,
+        warm: Option<&'w WarmStart>,
+    ) -> WrapQuery<'w> {
+        WrapQuery {
+            a: x.inverse_transform_point(&nalgebra::Point3::from(*a))
+                .coords,
+            b: x.inverse_transform_point(&nalgebra::Point3::from(*b))
+                .coords,
+            hint: self.obstacles[j].obstacle.hint,
+            warm,
+        }
+    }
+
+    /// Wrap obstacle `j` (world frame `x`) between world points `a` and `b`.
+    fn wrap_obstacle(
+        &self,
+        j: usize,
+        x: &Iso3,
+        a: &Vec3,
+        b: &Vec3,
+        warm: Option<&WarmStart>,
+    ) -> Result<Wrap, PathError> {
+        let q = self.query(j, x, a, b, warm);
+        match wrap(&self.obstacles[j].obstacle.shape, &q) {
+            Ok(w) => Ok(w),
+            Err(error) => self.wrap_failed(j, &q, &error),
+        }
+    }
+
+    /// What a failed wrap of obstacle `j` means: the straight path for a
+    /// path point inside an obstacle that allows it, else the error.
+    fn wrap_failed(&self, j: usize, q: &WrapQuery, error: &WrapError) -> Result<Wrap, PathError> {
+        let o = &self.obstacles[j].obstacle;
+        match error {
+            WrapError::EndpointInside { .. } if o.skip_when_end_inside => {
+                let mut w = Wrap::straight(&q.a, &q.b, (q.a + q.b) * 0.5);
+                w.iterations = SKIPPED;
+                Ok(w)
+            }
+            _ => Err(PathError::Wrap {
+                path: self.name.clone(),
+                obstacle: o.name.clone(),
+                error: error.clone(),
+            }),
+        }
+    }
+
+    /// Add the solution `w` of obstacle `j` (world frame `x`) to the
+    /// evaluation: its contact points to `nodes` when in contact, its
+    /// contact to `contacts`, its warm start to `warm`.
+    #[inline(always)]
+    fn record(
+        &self,
+        j: usize,
+        w: &Wrap,
+        x: &Iso3,
+        nodes: &mut Vec<Node>,
+        contacts: &mut Vec<Contact>,
+        warm: Option<&mut PathWarm>,
+    ) {
+        let o = &self.obstacles[j].obstacle;
+        let to_world = |p: &Vec3| (x * nalgebra::Point3::from(*p)).coords;
+        let (enter, exit) = (to_world(&w.enter), to_world(&w.exit));
+        if w.in_contact {
+            nodes.push(Node {
+                position: enter,
+                segment: o.segment,
+                point: None,
+                surface_after: w.surface_length,
+            });
+            nodes.push(Node {
+                position: exit,
+                segment: o.segment,
+                point: None,
+                surface_after: 0.0,
+            });
+        }
+        let skipped = w.iterations == SKIPPED;
+        contacts.push(Contact {
+            obstacle: j,
+            in_contact: w.in_contact,
+            enter,
+            exit,
+            wrap_angle: w.wrap_angle,
+            iterations: if skipped { 0 } else { w.iterations },
+            skipped_end_inside: skipped,
+        });
+        if let Some(warm) = warm {
+            warm.wraps[j] = Some(w.warm.clone());
+        }
+    }
+
+    /// Wrap the obstacles `obs` (two or more) between world points `start`
+    /// and `end`: by sweeps in which each is wrapped between its
+    /// neighbours' current contact points until they settle.
     fn solve_stretch(
         &self,
         sk: &Skeleton,
@@ -403,50 +519,22 @@ impl Path {
         obs: &[usize],
         start: Vec3,
         end: Vec3,
-        warm: &mut PathWarm,
+        warm: Option<&PathWarm>,
     ) -> Result<(Vec<(Wrap, Iso3)>, usize), PathError> {
         let frames: Vec<Iso3> = obs
             .iter()
-            .map(|&j| {
-                let o = &self.obstacles[j].obstacle;
-                sk.segment_pose(poses, o.segment) * o.frame
-            })
+            .map(|&j| self.obstacle_frame(sk, poses, j))
             .collect();
-        let solve =
-            |n: usize, a: &Vec3, b: &Vec3, w: Option<&WarmStart>| -> Result<Wrap, PathError> {
-                let o = &self.obstacles[obs[n]].obstacle;
-                let x = &frames[n];
-                let q = WrapQuery {
-                    a: x.inverse_transform_point(&nalgebra::Point3::from(*a))
-                        .coords,
-                    b: x.inverse_transform_point(&nalgebra::Point3::from(*b))
-                        .coords,
-                    hint: o.hint,
-                    warm: w,
-                };
-                match wrap(&o.shape, &q) {
-                    Err(WrapError::EndpointInside { .. }) if o.skip_when_end_inside => {
-                        let mut w = Wrap::straight(&q.a, &q.b, (q.a + q.b) * 0.5);
-                        w.iterations = SKIPPED;
-                        Ok(w)
-                    }
-                    r => r.map_err(|error| PathError::Wrap {
-                        path: self.name.clone(),
-                        obstacle: o.name.clone(),
-                        error,
-                    }),
-                }
-            };
+        let solve = |n: usize, a: &Vec3, b: &Vec3, w: Option<&WarmStart>| {
+            self.wrap_obstacle(obs[n], &frames[n], a, b, w)
+        };
         let world = |n: usize, p: &Vec3| (frames[n] * nalgebra::Point3::from(*p)).coords;
         let m = obs.len();
-        if m == 1 {
-            let w = solve(0, &start, &end, warm.wraps[obs[0]].as_ref())?;
-            return Ok((vec![(w, frames[0])], 0));
-        }
         // initial: each wrapped between the stretch ends
         let mut wraps: Vec<Wrap> = Vec::with_capacity(m);
         for n in 0..m {
-            wraps.push(solve(n, &start, &end, warm.wraps[obs[n]].as_ref())?);
+            let w_start = warm.and_then(|w| w.wraps[obs[n]].as_ref());
+            wraps.push(solve(n, &start, &end, w_start)?);
         }
         let size = obs
             .iter()
@@ -511,16 +599,38 @@ impl Path {
         state: &PathState,
         origin_jacobian: Option<&DMat>,
     ) -> Vec<Real> {
+        self.nodes_gradient(sk, poses, &state.nodes, origin_jacobian)
+    }
+
+    /// [`Self::length_gradient_from`] of the polyline `nodes` (a state's
+    /// nodes, or a distal part of them).
+    fn nodes_gradient(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        nodes: &[Node],
+        origin_jacobian: Option<&DMat>,
+    ) -> Vec<Real> {
         let n = sk.n_coordinates();
-        let mut grad = vec![0.0; n];
+        // (not vec![0.0; n]: zeroed allocations bypass the allocator's
+        // fast path for small blocks)
+        let mut grad = Vec::with_capacity(n);
+        grad.resize(n, 0.0);
         // each node's Jacobian enters with the sum of the unit vectors of
         // the pieces it ends (+) and starts (−)
-        let mut weight = vec![Vec3::zeros(); state.nodes.len()];
-        for k in 0..state.nodes.len().saturating_sub(1) {
-            if state.nodes[k].surface_after > 0.0 {
+        let mut on_stack = [Vec3::zeros(); STACK_NODES];
+        let mut on_heap = Vec::new();
+        let weight = if nodes.len() <= STACK_NODES {
+            &mut on_stack[..nodes.len()]
+        } else {
+            on_heap.resize(nodes.len(), Vec3::zeros());
+            &mut on_heap[..]
+        };
+        for k in 0..nodes.len().saturating_sub(1) {
+            if nodes[k].surface_after > 0.0 {
                 continue; // on the surface: no straight piece
             }
-            let d = state.nodes[k + 1].position - state.nodes[k].position;
+            let d = nodes[k + 1].position - nodes[k].position;
             let len = d.norm();
             if len <= 0.0 {
                 continue;
@@ -529,38 +639,39 @@ impl Path {
             weight[k] -= e;
             weight[k + 1] += e;
         }
+        let weight = &*weight;
         // every node's point Jacobian, in one pass up the tree (the origin
         // on a host tendon has its own Jacobian)
         let tendon_origin = origin_jacobian.is_some();
         sk.add_points_jacobian_transpose(
             poses,
-            state
-                .nodes
+            nodes
                 .iter()
-                .zip(&weight)
+                .zip(weight)
                 .enumerate()
-                .filter(|(k, (_, w))| !(*k == 0 && tendon_origin) && w.norm() > 0.0)
+                .filter(|(k, (_, w))| !(*k == 0 && tendon_origin) && w.norm_squared() > 0.0)
                 .map(|(_, (node, w))| (node.segment, node.position, *w)),
             &mut grad,
         );
         if let Some(j) = origin_jacobian {
             add_weighted(&mut grad, j, &weight[0]);
         }
-        for (k, (node, w)) in state.nodes.iter().zip(&weight).enumerate() {
-            if w.norm() == 0.0 || (k == 0 && tendon_origin) {
+        for (k, (node, w)) in nodes.iter().zip(weight).enumerate() {
+            // moving point: + R ∂p_b/∂q_c
+            let Some(PointKind::Moving { components }) = node.point.map(|i| &self.points[i].kind)
+            else {
+                continue;
+            };
+            if w.norm_squared() == 0.0 || (k == 0 && tendon_origin) {
                 continue;
             }
-            // moving point: + R ∂p_b/∂q_c
-            if let Some(PointKind::Moving { components }) = node.point.map(|i| &self.points[i].kind)
-            {
-                let x = sk.segment_pose(poses, node.segment);
-                for (axis, c) in components.iter().enumerate() {
-                    if let Some((coord, f)) = c {
-                        let mut dir = Vec3::zeros();
-                        dir[axis] = f.eval(poses.q()[coord.index()]).1;
-                        let v = x.rotation * dir;
-                        fold_coordinate(sk, poses, &mut grad, *coord, w.dot(&v));
-                    }
+            let x = sk.segment_pose(poses, node.segment);
+            for (axis, c) in components.iter().enumerate() {
+                if let Some((coord, f)) = c {
+                    let mut dir = Vec3::zeros();
+                    dir[axis] = f.eval(poses.q()[coord.index()]).1;
+                    let v = x.rotation * dir;
+                    fold_coordinate(sk, poses, &mut grad, *coord, w.dot(&v));
                 }
             }
         }
@@ -693,16 +804,14 @@ pub fn tendon_point(
             };
             let (ja, jb) = (jac(a), jac(b));
             // ∂D_a/∂q: the gradient of the distal sub-path from node a
-            let sub = PathState {
-                nodes: nodes[k..].to_vec(),
-                ..state.clone()
-            };
-            let dd = host.length_gradient_from(sk, poses, &sub, None);
+            let dd = host.nodes_gradient(sk, poses, &nodes[k..], None);
             let proj = nalgebra::Matrix3::identity() - e * e.transpose();
-            let rel = (&jb - &ja) * (1.0 / len);
-            let mut jacobian = ja.clone();
+            let inv_len = 1.0 / len;
+            let mut jacobian = ja;
             for c in 0..sk.n_coordinates() {
-                let col = Vec3::new(rel[(0, c)], rel[(1, c)], rel[(2, c)]);
+                // column c of (J_b − J_a)/|b − a|
+                let rel = |r: usize| (jb[(r, c)] - jacobian[(r, c)]) * inv_len;
+                let col = Vec3::new(rel(0), rel(1), rel(2));
                 let v = e * dd[c] + proj * col * (d_a - distal_length);
                 for r in 0..3 {
                     jacobian[(r, c)] += v[r];

@@ -87,6 +87,19 @@ pub fn wrap_cylinder(
     }
 }
 
+/// [`wrap_cylinder`] for inputs already checked: finite points and hint,
+/// a valid shape (as [`super::wrap`] checks them).
+pub(super) fn wrap_cylinder_checked(
+    radius: Real,
+    half_length: Option<Real>,
+    q: &WrapQuery,
+) -> Result<Wrap, WrapError> {
+    match half_length {
+        None => infinite(radius, q),
+        Some(h) => capsule(radius, h, q),
+    }
+}
+
 /// The infinite cylinder (module doc).
 fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let (a, b) = (q.a, q.b);
@@ -137,10 +150,13 @@ fn capsule(r: Real, h: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     if (on_path - on_axis).norm() >= r {
         return Ok(straight(&a, &b, on_path));
     }
-    let inf = infinite(r, q)?;
-    if !inf.in_contact || (inf.enter.z.abs() <= h && inf.exit.z.abs() <= h) {
-        return Ok(inf);
-    }
+    // the infinite cylinder's result is returned as it is (not taken
+    // apart and put back together: a copy of the whole wrap)
+    let result = infinite(r, q);
+    let inf = match &result {
+        Ok(inf) if inf.in_contact && !(inf.enter.z.abs() <= h && inf.exit.z.abs() <= h) => inf,
+        _ => return result,
+    };
     // onto the capsule: away from the nearest axis point
     let onto = |p: &Vec3| {
         let c = axis(p);

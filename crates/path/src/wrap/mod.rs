@@ -222,7 +222,7 @@ pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
         Shape::Cylinder {
             radius,
             half_length,
-        } => wrap_cylinder(radius, half_length, q),
+        } => cylinder::wrap_cylinder_checked(radius, half_length, q),
         Shape::Ellipsoid { semi_axes } => wrap_ellipsoid(&semi_axes, q),
         Shape::Torus {
             ring_radius,
