@@ -1167,7 +1167,7 @@ fn trial_runs(trial: &[usize]) -> Vec<Vec<usize>> {
 }
 
 /// What separates two ambiguous mechanisms: an input one depends on and
-/// the other not.
+/// the other not (the first such of `a`'s list, then of `b`'s).
 fn separation(library: &[Mechanism], a: &str, b: &str) -> Option<String> {
     let get = |n: &str| library.iter().find(|m| m.name == n);
     let (ma, mb) = (get(a)?, get(b)?);
@@ -1175,7 +1175,7 @@ fn separation(library: &[Mechanism], a: &str, b: &str) -> Option<String> {
         .iter()
         .chain(mb.depends_on)
         .find(|x| !(ma.depends_on.contains(x) && mb.depends_on.contains(x)))
-        .map(|x| format!("vary the {x} to separate {a} from {b}"))
+        .map(|x| format!("vary {x} to separate {a} from {b}"))
 }
 
 /// One step of the automatic diagnosis.
@@ -1242,4 +1242,31 @@ pub fn auto(
         last,
         model: out,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn separation_names_the_input_only_one_of_the_two_depends_on() {
+        let lib = mechanisms::library();
+        let s = |a, b| separation(&lib, a, b).unwrap_or_default();
+        // either way round: the wrist angle separates the passive muscle
+        // forces from the joints' own structures
+        for (a, b) in [
+            ("intrinsic_passive", "muscle_passive"),
+            ("muscle_passive", "intrinsic_passive"),
+        ] {
+            assert_eq!(
+                s(a, b),
+                format!("vary the wrist angle to separate {a} from {b}")
+            );
+        }
+        assert_eq!(
+            s("intrinsic_passive", "gravity"),
+            "vary the forearm orientation to separate intrinsic_passive from gravity"
+        );
+        assert!(s("intrinsic_passive", "skin_ligaments").contains("MCP abduction"));
+    }
 }

@@ -40,7 +40,9 @@ pub struct Mechanism {
     pub reference: &'static str,
     /// Parameters, the amplitude first.
     pub parameters: Vec<Parameter>,
-    /// What its error depends on: the inputs a design must vary to see it.
+    /// What its error depends on: the inputs a design must vary to see it
+    /// (the same phrase for the same input across mechanisms, so that two
+    /// mechanisms' lists show what one has and the other not).
     pub depends_on: &'static [&'static str],
     /// The observation kinds on which it can be screened.
     pub observable_in: &'static [Kind],
@@ -66,8 +68,9 @@ pub fn library() -> Vec<Mechanism> {
             reference: "segment masses from Buchholz et al. 1992 frusta at 1.1 g/cm³ (the foundation issue); standard gravity 9.80665 m/s²",
             parameters: vec![amplitude([0.7, 1.3])],
             depends_on: &[
-                "forearm orientation",
-                "posture of the joint and of every joint distal to it",
+                "the forearm orientation",
+                "the joint's own angle",
+                "the angles of the joints distal to it",
             ],
             observable_in: &[PassiveTorque, JointTorque, JointAngle],
         },
@@ -84,7 +87,11 @@ pub fn library() -> Vec<Mechanism> {
             physics: "The extrinsic finger muscles' fibres resist stretch (Millard 2012 passive force-length): their force acts through the moment arms at every joint they cross, so a finger joint's passive torque depends on the wrist angle (tenodesis).",
             reference: "Millard et al. 2013 curves, ARMS 4.3 architecture (Saul et al. 2015, McFarland et al. 2022); seed 002",
             parameters: vec![amplitude([0.5, 2.0])],
-            depends_on: &["wrist angle", "the angles of every joint the muscles cross"],
+            depends_on: &[
+                "the wrist angle",
+                "the joint's own angle",
+                "the angles of the other joints the muscles cross",
+            ],
             observable_in: &[PassiveTorque, JointTorque, JointAngle],
         },
         Mechanism {
@@ -98,7 +105,10 @@ pub fn library() -> Vec<Mechanism> {
                 prior: [0.02, 0.1],
                 unit: "N m/rad",
             }],
-            depends_on: &["MCP abduction of adjacent fingers"],
+            depends_on: &[
+                "the joint's own angle",
+                "the MCP abduction of adjacent fingers",
+            ],
             observable_in: &[PassiveTorque, JointTorque, JointAngle],
         },
         Mechanism {
@@ -114,7 +124,7 @@ pub fn library() -> Vec<Mechanism> {
             physics: "The lumbricals originate on the FDP tendon and slide with it, so their length changes also with the joints the FDP crosses distal to their origin.",
             reference: "seed 003 (AnyBody fixes the origin at the FDP's neutral position); An et al. 1983 measured with the origin freed",
             parameters: vec![amplitude([0.5, 1.0])],
-            depends_on: &["PIP and DIP angles (the FDP's sliding)"],
+            depends_on: &["the PIP and DIP angles (the FDP's sliding)"],
             observable_in: &[MomentArm, TendonExcursion],
         },
         Mechanism {
@@ -144,7 +154,7 @@ pub fn library() -> Vec<Mechanism> {
                 prior: [0.0002, 0.005],
                 unit: "N m s/rad",
             }],
-            depends_on: &["joint speed"],
+            depends_on: &["the joint speed"],
             observable_in: &[JointAngle, JointTorque],
         },
         Mechanism {
@@ -152,7 +162,7 @@ pub fn library() -> Vec<Mechanism> {
             physics: "Damping of the muscle fibres (Millard's damped equilibrium): force proportional to fibre velocity, only in movement.",
             reference: "Millard et al. 2013, damping 0.1 (seed 002)",
             parameters: vec![amplitude([0.5, 2.0])],
-            depends_on: &["joint speed"],
+            depends_on: &["the joint speed"],
             observable_in: &[JointAngle],
         },
         Mechanism {
@@ -160,7 +170,7 @@ pub fn library() -> Vec<Mechanism> {
             physics: "First-order activation dynamics delay muscle force after excitation: only visible in time series of active movements.",
             reference: "Millard et al. 2013; OpenSim's first-order activation (10 ms / 40 ms)",
             parameters: vec![amplitude([0.5, 2.0])],
-            depends_on: &["time after a change of excitation"],
+            depends_on: &["the time after a change of excitation"],
             observable_in: &[JointAngle, FingertipForce],
         },
         Mechanism {
