@@ -139,14 +139,25 @@ pub struct Evaluator {
     abd_sign: Vec<Real>,
 }
 
-fn intrinsic_kind(k: &MechanismKind) -> bool {
-    matches!(
-        k,
+/// The library mechanism (of [`MECHANISMS`]) a model mechanism of kind
+/// `k` is part of: every passive joint structure (bushings, exponential
+/// and linear springs, range limits) is `intrinsic_passive`. Couplings
+/// are kinematics, none of them.
+pub fn library_name(k: &MechanismKind) -> Option<&'static str> {
+    match k {
+        MechanismKind::Gravity(_) => Some("gravity"),
         MechanismKind::Bushing(_)
-            | MechanismKind::JointExponential(_)
-            | MechanismKind::JointViscoelastic(_)
-            | MechanismKind::CoordinateLimit(_)
-    )
+        | MechanismKind::JointExponential(_)
+        | MechanismKind::JointViscoelastic(_)
+        | MechanismKind::CoordinateLimit(_) => Some("intrinsic_passive"),
+        MechanismKind::MusclePassive(_) => Some("muscle_passive"),
+        MechanismKind::Wrapping(_) => Some("wrapping"),
+        MechanismKind::CoordinateCoupling(_) => None,
+    }
+}
+
+fn intrinsic_kind(k: &MechanismKind) -> bool {
+    library_name(k) == Some("intrinsic_passive")
 }
 
 /// A variant of `model` with only the mechanisms `keep` accepts among the
@@ -176,7 +187,7 @@ impl Evaluator {
             model.mechanisms.iter().any(|m| m.enabled && f(&m.kind))
         };
         let has = |f: &dyn Fn(&MechanismKind) -> bool| model.mechanisms.iter().any(|m| f(&m.kind));
-        let gravity_on = enabled(&|k| matches!(k, MechanismKind::Gravity(_)));
+        let gravity_on = enabled(&|k| library_name(k) == Some("gravity"));
         let intrinsic = only(model, &|k| intrinsic_kind(k))
             .map(|m| m.compile())
             .transpose()

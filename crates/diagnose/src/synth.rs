@@ -11,9 +11,8 @@
 //! is the total √(τ² + s²).
 
 use crate::measure::{Channel, Kind, MeasurementSet, Observation, Trial};
-use crate::predict::{Evaluator, MECHANISMS, column};
+use crate::predict::{Evaluator, MECHANISMS, column, library_name};
 use digitus_math::Real;
-use digitus_model::MechanismKind;
 use digitus_model::Model;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -140,9 +139,11 @@ pub struct Noise {
 }
 
 impl Default for Noise {
-    /// 2 mN m and 0.2 mm (a torque sensor's and a tendon-excursion rig's
-    /// resolution, of the order of seed 002's and An 1983's scatter), 20 %
-    /// of the variance per trial, ρ = 0.5, 1 % outliers.
+    /// Chosen, not measured: 2 mN m and 0.2 mm total SD (a finger torque
+    /// sensor's and a tendon-excursion rig's resolution as we assume them;
+    /// the cadaver scatter between specimens, An 1983's SDs of about 1 mm,
+    /// is a different thing), 20 % of the variance per trial, ρ = 0.5, 1 %
+    /// outliers. The study's bars are met at these; docs/diagnosis.md.
     fn default() -> Self {
         Self {
             torque_sd: 0.002,
@@ -223,17 +224,7 @@ pub fn base_model(model: &Model, experiment: &Experiment) -> Model {
     let mut m = model.clone();
     let hide = hideable(experiment);
     for x in &mut m.mechanisms {
-        let kind_name = match &x.kind {
-            MechanismKind::Gravity(_) => "gravity",
-            MechanismKind::Bushing(_)
-            | MechanismKind::JointExponential(_)
-            | MechanismKind::JointViscoelastic(_)
-            | MechanismKind::CoordinateLimit(_) => "intrinsic_passive",
-            MechanismKind::MusclePassive(_) => "muscle_passive",
-            MechanismKind::Wrapping(_) => "wrapping",
-            MechanismKind::CoordinateCoupling(_) => continue,
-        };
-        if hide.contains(&kind_name) {
+        if library_name(&x.kind).is_some_and(|n| hide.contains(&n)) {
             x.enabled = false;
         }
     }

@@ -8,6 +8,19 @@ use digitus_diagnose::study::{Scenario, replicate, scenarios};
 use digitus_diagnose::synth::{Experiment, Noise, Spec, synthesize};
 use digitus_model::hand;
 
+/// The main job's set (examples/hidden-effect): the passive grid from the
+/// embedded model, the passive muscle forces hidden, seed 7.
+fn main_job_spec() -> Spec {
+    Spec {
+        experiment: Experiment::passive_grid(),
+        hidden: Some("muscle_passive".into()),
+        amplitude: None,
+        noise: Noise::default(),
+        nuisance: true,
+        seed: 7,
+    }
+}
+
 fn scenario(name: &str) -> Scenario {
     scenarios()
         .into_iter()
@@ -66,14 +79,7 @@ fn the_main_job_adds_the_passive_muscle_forces_and_the_error_falls_to_the_noise(
     // the embedded model (gravity on, no passive muscle forces) against a
     // truth that has them
     let model = hand::default_hand();
-    let spec = Spec {
-        experiment: Experiment::passive_grid(),
-        hidden: Some("muscle_passive".into()),
-        amplitude: None,
-        noise: Noise::default(),
-        nuisance: true,
-        seed: 7,
-    };
+    let spec = main_job_spec();
     let (set, _truth) = synthesize(&model, &spec).unwrap();
     let a = auto(&model, &set, &Options::default(), 3).unwrap();
     assert!(
@@ -104,14 +110,7 @@ fn the_bundled_example_is_the_generator_s_and_its_diagnosis_names_the_hidden_eff
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/hidden-effect");
     let set = digitus_diagnose::measure::read(&dir).unwrap_or_else(|e| panic!("{e}"));
     let model = hand::default_hand();
-    let spec = Spec {
-        experiment: Experiment::passive_grid(),
-        hidden: Some("muscle_passive".into()),
-        amplitude: None,
-        noise: Noise::default(),
-        nuisance: true,
-        seed: 7,
-    };
+    let spec = main_job_spec();
     let (fresh, _) = synthesize(&model, &spec).unwrap();
     assert!(
         set.same_data(&fresh),
