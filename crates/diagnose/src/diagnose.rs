@@ -365,16 +365,17 @@ impl<'a> Data<'a> {
         (plain, scaled)
     }
 
-    /// [`Self::fitted`], with the shape of the passive muscle forces (the
-    /// tendon slack-length scale, golden-section search over
+    /// Fit the mechanisms `free` (columns of [`MECHANISMS`]) with the
+    /// offsets and, when the passive muscle forces are among them, their
+    /// shape (the tendon slack-length scale: golden-section search over
     /// [`SLACK_RANGE`] of the cost of the fit linearised at the nominal
-    /// shape's offsets) fitted too when they are among `free`.
-    pub fn fitted_with_shape(&self, free: &[usize], folds: usize) -> Result<Fitted, DiagnoseError> {
+    /// shape's offsets), and score the fit on held-out trial groups.
+    pub fn fitted(&self, free: &[usize], folds: usize) -> Result<Fitted, DiagnoseError> {
         self.fitted_with_shape_linear(free, folds, None)
             .map(|(f, _)| f)
     }
 
-    /// [`Self::fitted_with_shape`] with the final linearisation (on the
+    /// [`Self::fitted`] with the final linearisation (on the
     /// data at the fitted shape).
     fn fitted_with_shape_linear(
         &self,
@@ -420,12 +421,6 @@ impl<'a> Data<'a> {
             trial: self.trial.clone(),
             group: self.group.clone(),
         })
-    }
-
-    /// Fit `free`, and score it on held-out trial groups.
-    pub fn fitted(&self, free: &[usize], folds: usize) -> Result<Fitted, DiagnoseError> {
-        let (a, offsets, lin) = self.fit_linear(free, None)?;
-        self.score_fit(free, folds, a, offsets, &lin)
     }
 
     /// The fit's residuals, RMSEs and held-out scores, from its final

@@ -298,11 +298,6 @@ impl Evaluator {
         Ok(())
     }
 
-    /// The compiled model.
-    pub fn compiled(&self) -> &CompiledModel {
-        &self.model
-    }
-
     /// Resolve a measurement set's names against the model.
     pub fn design(&self, set: &MeasurementSet) -> Result<Design, PredictError> {
         let sk = &self.model.skeleton;
