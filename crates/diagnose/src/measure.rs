@@ -1698,10 +1698,23 @@ fn manifest_text(set: &MeasurementSet) -> String {
     t
 }
 
-fn csv_text(set: &MeasurementSet, file: &str) -> String {
+fn csv_text(set: &MeasurementSet, file: &str) -> Result<String, MeasureError> {
     let obs: Vec<&Observation> = set.observations.iter().filter(|o| o.file == file).collect();
-    let channel = |o: &Observation| set.channel_of(o).expect("validated");
-    let with_sd = obs.iter().any(|o| o.sd != channel(o).sd);
+    // every observation's channel (`write` validated the set: none is
+    // missing, but a missing one is an error, not a panic)
+    let channels = obs
+        .iter()
+        .map(|o| {
+            set.channel_of(o).ok_or_else(|| {
+                invalid(
+                    At::file(&set.dir.join(file)),
+                    Fault::UnknownChannel,
+                    format!("no channel of kind {} with file '{}'", o.kind, o.file),
+                )
+            })
+        })
+        .collect::<Result<Vec<&Channel>, _>>()?;
+    let with_sd = obs.iter().zip(&channels).any(|(o, c)| o.sd != c.sd);
     let with_mask = obs.iter().any(|o| o.masked);
     let with_time = obs.iter().any(|o| o.time.is_some());
     // posture columns: the coordinates in order of first appearance, in
@@ -1763,8 +1776,7 @@ fn csv_text(set: &MeasurementSet, file: &str) -> String {
     }
     t.push_str(&header.join(","));
     t.push('\n');
-    for (r, o) in obs.iter().enumerate() {
-        let ch = channel(o);
+    for (r, (o, ch)) in obs.iter().zip(&channels).enumerate() {
         let scale = ch.kind.scale(&ch.unit).unwrap_or(Scale::One);
         let row_sd = if o.sd != ch.sd { o.sd } else { None };
         let in_channel_unit = exact_in(o.value, scale).and_then(|v| match row_sd {
@@ -1802,7 +1814,7 @@ fn csv_text(set: &MeasurementSet, file: &str) -> String {
         t.push_str(&row.join(","));
         t.push('\n');
     }
-    t
+    Ok(t)
 }
 
 /// Write `text` to `path` through a temporary file in the same folder, then
@@ -1853,7 +1865,7 @@ pub fn write(set: &MeasurementSet, dir: &Path) -> Result<(), MeasureError> {
         }
     }
     for file in files {
-        write_atomic(&dir.join(file), &csv_text(set, file))?;
+        write_atomic(&dir.join(file), &csv_text(set, file)?)?;
     }
     write_atomic(&dir.join(MANIFEST), &manifest_text(set))
 }
@@ -2033,7 +2045,7 @@ mod tests {
         };
         let manifest = manifest_text(&set);
         assert!(manifest.contains("sd_unit = \"m\""), "{manifest}");
-        let csv = csv_text(&set, "a.csv");
+        let csv = csv_text(&set, "a.csv").unwrap();
         let mut load = |p: &Path| -> Result<String, MeasureError> {
             Ok(if p.ends_with(MANIFEST) {
                 manifest.clone()
