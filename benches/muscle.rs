@@ -15,7 +15,6 @@ use std::path::PathBuf;
 
 fn fdp(rigid: bool) -> HillMuscle {
     HillMuscle::new(&MuscleTendon {
-        passive_force_scale: 1.0,
         max_isometric_force: 91.0,
         optimal_fiber_length: 0.075,
         tendon_slack_length: 0.3062,

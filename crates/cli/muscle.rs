@@ -120,7 +120,6 @@ pub fn curves(
         None => (
             "OpenSim default Millard 2012".to_string(),
             MuscleTendon {
-                passive_force_scale: 1.0,
                 max_isometric_force: 1.0,
                 optimal_fiber_length: 0.1,
                 tendon_slack_length: 0.2,

@@ -36,7 +36,6 @@ fn model() -> Model {
             wraps: vec![],
             origin_on: None,
             hill: Some(MuscleTendon {
-                passive_force_scale: 1.0,
                 max_isometric_force: f0,
                 optimal_fiber_length: 0.07,
                 tendon_slack_length: ls,

@@ -1713,7 +1713,6 @@ mod tests {
             wraps: vec![("mcp2_head".into(), 2), ("a1".into(), 2)],
             origin_on: None,
             hill: Some(digitus_muscle::MuscleTendon {
-                passive_force_scale: 1.0,
                 max_isometric_force: 91.0,
                 optimal_fiber_length: 0.075,
                 tendon_slack_length: 0.27,

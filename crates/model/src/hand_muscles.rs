@@ -241,7 +241,6 @@ pub fn add_muscles(model: &mut Model, designs: &[MuscleDesign]) -> Result<(), St
                 distal_length: distal * 1e-3,
             }),
             hill: Some(MuscleTendon {
-                passive_force_scale: 1.0,
                 max_isometric_force: h.max_isometric_force,
                 optimal_fiber_length: h.optimal_fiber_length,
                 tendon_slack_length: h.tendon_slack_length,

@@ -149,7 +149,6 @@ fn crossed_coordinates_are_the_joints_between_its_segments() {
 fn scaling_scales_optimal_fibre_and_tendon_slack_lengths() {
     let mut base = extensor_model();
     base.muscles[0].hill = Some(digitus_muscle::MuscleTendon {
-        passive_force_scale: 1.0,
         max_isometric_force: 40.0,
         optimal_fiber_length: 0.02,
         tendon_slack_length: 0.03,

@@ -230,7 +230,6 @@ fn hand_with_extrinsics(mp: digitus_model::MusclePassive) -> Model {
             wraps: vec![],
             origin_on: None,
             hill: Some(MuscleTendon {
-                passive_force_scale: 1.0,
                 max_isometric_force: 80.0,
                 optimal_fiber_length: 0.07,
                 tendon_slack_length: ls,

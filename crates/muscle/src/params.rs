@@ -53,27 +53,12 @@ pub struct MuscleTendon {
     /// Activation dynamics.
     #[serde(default)]
     pub activation: Activation,
-    /// Scale k of the passive fibre force, F_PE = k F₀ f_PE(l̃ᴹ) (default
-    /// 1, the curve as published). A subject's passive stiffness differs
-    /// from the cadaver architecture's; `digitus fit --add muscle_passive`
-    /// writes the fitted amplitude here. OpenSim's curves have no such
-    /// factor.
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    pub passive_force_scale: Real,
     /// The model and its curves.
     pub model: HillModel,
 }
 
 fn ten() -> Real {
     10.0
-}
-
-fn one() -> Real {
-    1.0
-}
-
-fn is_one(v: &Real) -> bool {
-    *v == 1.0
 }
 
 /// First-order activation dynamics (Thelen 2003 / Millard 2012 form):
@@ -474,12 +459,6 @@ impl MuscleTendon {
             "max_contraction_velocity_per_s",
             self.max_contraction_velocity,
         )?;
-        if !(self.passive_force_scale.is_finite() && self.passive_force_scale >= 0.0) {
-            return Err(format!(
-                "passive_force_scale must be finite and >= 0, got {}",
-                self.passive_force_scale
-            ));
-        }
         let a = &self.activation;
         positive(
             "activation.activation_time_constant_s",

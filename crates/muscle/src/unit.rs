@@ -230,14 +230,6 @@ impl<C: MuscleCurves> HillMuscle<C> {
         }
     }
 
-    /// The passive fibre force-length curve times the parameters'
-    /// `passive_force_scale` k: k f_PE(l̃ᴹ) and its derivative [F₀].
-    fn fiber_force_length(&self, lm: Real) -> Eval {
-        let k = self.params.passive_force_scale;
-        let f = self.curves.fiber_force_length(lm);
-        if k == 1.0 { f } else { f.map(|v| k * v) }
-    }
-
     /// The curves.
     pub fn curves(&self) -> &C {
         &self.curves
@@ -294,7 +286,7 @@ impl<C: MuscleCurves> HillMuscle<C> {
             };
             f0 * activation * self.curves.active_force_length(lm)[0] * fv
         };
-        let passive = f0 * self.fiber_force_length(lm)[0];
+        let passive = f0 * self.curves.fiber_force_length(lm)[0];
         let damping = f0 * self.damping * v;
         let fiber_along = (active + passive + damping) * cos;
         let tendon_force = if self.rigid_tendon {
@@ -330,7 +322,7 @@ impl<C: MuscleCurves> HillMuscle<C> {
         let lm_abs = self.fiber_from_along(x);
         let lm = lm_abs / l0;
         let cos = x / lm_abs;
-        let fpe = self.fiber_force_length(lm);
+        let fpe = self.curves.fiber_force_length(lm);
         let (fl, dfl) = if activation > 0.0 {
             let fl = self.curves.active_force_length(lm);
             (activation * fl[0], activation * fl[1])
@@ -597,7 +589,7 @@ impl<C: MuscleCurves> HillMuscle<C> {
             .curves
             .tendon_force_length((mt_length - self.along(fiber_length)) / p.tendon_slack_length)[0];
         let fl = activation * self.curves.active_force_length(lm)[0];
-        let fpe = self.fiber_force_length(lm)[0];
+        let fpe = self.curves.fiber_force_length(lm)[0];
         let target = ft / cos - fpe;
         if self.damping > 0.0 {
             let h = |v: Real| {

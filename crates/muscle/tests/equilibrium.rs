@@ -13,7 +13,6 @@ use digitus_muscle::{
 /// lₛᵀ 30.6 cm, 7° pennation).
 fn fdp(model: Millard2012, minimum_activation: f64) -> MuscleTendon {
     MuscleTendon {
-        passive_force_scale: 1.0,
         max_isometric_force: 91.0,
         optimal_fiber_length: 0.075,
         tendon_slack_length: 0.3062,
@@ -237,7 +236,6 @@ fn bad_inputs_are_errors() {
 #[test]
 fn de_groote_units_balance() {
     let p = MuscleTendon {
-        passive_force_scale: 1.0,
         model: HillModel::DeGrooteFregly2016(digitus_muscle::DeGrooteFregly2016 {
             fiber_damping: 0.01,
             ..Default::default()
@@ -287,39 +285,4 @@ fn fibre_length_slack_sensitivity_matches_finite_differences() {
             "L {l}, a {a}: {analytic} vs {fd}"
         );
     }
-}
-
-/// A passive-force scale k enters the balance as F₀ f_T(lᵀ/lₛᵀ) =
-/// F₀ (a f_L + k f_PE) cos α (the curves evaluated here, not by the unit),
-/// and a passive unit stretched past slack pulls harder than with k = 1.
-#[test]
-fn passive_force_scale_enters_the_balance() {
-    let k = 1.7;
-    let mut p = fdp(Millard2012::default(), 0.0);
-    p.passive_force_scale = k;
-    let u = unit(&p);
-    let c = u.curves();
-    let plain = unit(&fdp(Millard2012::default(), 0.0));
-    for (l, a) in [(0.40, 0.0), (0.41, 0.0), (0.39, 0.3)] {
-        let s = u.equilibrium(l, a).unwrap_or_else(|e| panic!("{e}"));
-        let lm = s.fiber_length / p.optimal_fiber_length;
-        let fm = p.max_isometric_force
-            * (a * c.active_force_length(lm)[0] + k * c.fiber_force_length(lm)[0]);
-        let ft = p.max_isometric_force
-            * c.tendon_force_length(s.tendon_length / p.tendon_slack_length)[0];
-        assert!(
-            (ft - fm * s.pennation.cos()).abs() < 1e-9 * p.max_isometric_force,
-            "L {l}: tendon {ft} N, fibre {fm} N"
-        );
-        assert!(
-            (s.passive_force - k * p.max_isometric_force * c.fiber_force_length(lm)[0]).abs()
-                < 1e-9
-        );
-        if a == 0.0 {
-            let s1 = plain.equilibrium(l, 0.0).unwrap_or_else(|e| panic!("{e}"));
-            assert!(s.tendon_force > s1.tendon_force && s1.tendon_force > 0.0);
-        }
-    }
-    p.passive_force_scale = -1.0;
-    assert!(HillMuscle::new(&p).is_err());
 }

@@ -1155,17 +1155,6 @@ impl<'a> Exporter<'a> {
             .num("pennation_angle_at_optimal", h.pennation_at_optimal);
         self.w
             .num("max_contraction_velocity", h.max_contraction_velocity);
-        if h.passive_force_scale != 1.0 {
-            self.note(
-                "muscle",
-                name,
-                format!(
-                    "passive_force_scale {} is not written: OpenSim's passive force-length curves have no scale factor",
-                    h.passive_force_scale
-                ),
-                true,
-            );
-        }
         let a = &h.activation;
         self.w.flag("ignore_activation_dynamics", a.instantaneous);
         self.w.num("default_activation", a.default);

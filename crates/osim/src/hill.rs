@@ -62,7 +62,6 @@ pub(crate) fn hill(ctx: &Ctx, m: Node) -> Result<Option<MuscleTendon>, OsimError
     activation.default = num("default_activation", activation.default)?;
     activation.instantaneous = flag(m, "ignore_activation_dynamics", false);
     let h = MuscleTendon {
-        passive_force_scale: 1.0,
         max_isometric_force: num("max_isometric_force", 1000.0)?,
         optimal_fiber_length: num("optimal_fiber_length", 0.1)?,
         tendon_slack_length: num("tendon_slack_length", 0.2)?,

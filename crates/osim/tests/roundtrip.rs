@@ -474,7 +474,6 @@ fn hand_with_muscles() -> Model {
     millard.tendon_force_length.norm_force_at_toe_end = Some(0.6);
     millard.tendon_force_length.curviness = Some(0.45);
     let hill = |model| MuscleTendon {
-        passive_force_scale: 1.0,
         max_isometric_force: 201.3,
         optimal_fiber_length: 0.0749,
         tendon_slack_length: 0.27,

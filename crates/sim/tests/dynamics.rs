@@ -279,7 +279,6 @@ fn muscle_states_settle_at_the_closed_form_balance() {
     let (mut model, _) = pendulum(k, c);
     let (origin, d) = (Vec3::new(0.01, 0.08, 0.0), 0.02);
     let hill = digitus_muscle::MuscleTendon {
-        passive_force_scale: 1.0,
         max_isometric_force: 100.0,
         optimal_fiber_length: 0.03,
         tendon_slack_length: 0.06,
