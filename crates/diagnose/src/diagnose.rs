@@ -238,7 +238,7 @@ impl<'a> Data<'a> {
 
     /// The fitted mechanisms of the model as it is: those it has whose
     /// contributions the observations see.
-    fn base_free(&self, c: &Contributions) -> Vec<usize> {
+    pub fn base_free(&self, c: &Contributions) -> Vec<usize> {
         (0..MECHANISMS.len())
             .filter(|&m| {
                 let scale = m == column("segment_scaling").unwrap_or(usize::MAX);
@@ -410,7 +410,7 @@ impl<'a> Data<'a> {
     }
 
     /// The same data with the passive muscle forces' slack scale `slack`.
-    fn with_slack(&self, slack: Real) -> Result<Data<'a>, DiagnoseError> {
+    pub fn with_slack(&self, slack: Real) -> Result<Data<'a>, DiagnoseError> {
         let mut design = self.design.clone();
         self.evaluator.set_slack(&mut design, slack)?;
         Ok(Data {
@@ -1152,7 +1152,7 @@ fn noise_scale(noise: &score::NoiseModel) -> Real {
 }
 
 /// Observation indices per trial, in measurement order.
-fn trial_runs(trial: &[usize]) -> Vec<Vec<usize>> {
+pub(crate) fn trial_runs(trial: &[usize]) -> Vec<Vec<usize>> {
     let mut ids: Vec<usize> = trial.to_vec();
     ids.sort();
     ids.dedup();

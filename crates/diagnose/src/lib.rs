@@ -9,8 +9,11 @@
 //!   candidate parameters orthogonal to the fitted ones, multiplicity
 //!   correction, collinearity, the noise model.
 //! * [`diagnose`]: fit, screen, confirm.
+//! * [`addition`]: add a mechanism, fit it with confidence intervals,
+//!   write the fitted model.
 //! * [`synth`]: measurement sets from a truth with a hidden mechanism.
 
+pub mod addition;
 pub mod compare;
 pub mod diagnose;
 pub mod measure;

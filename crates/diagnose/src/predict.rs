@@ -203,6 +203,7 @@ impl Evaluator {
                     muscles: Vec::new(),
                     length_dependent: true,
                     reference: Vec::new(),
+                    scale: 1.0,
                 }),
             });
         }

@@ -322,7 +322,7 @@ pub fn levenberg_marquardt(
 
 /// σᵢ = √(s² [(JᵀJ)⁻¹]ᵢᵢ), s² = ‖r‖²/(m − n), through JᵀJ = RᵀR; infinite
 /// for a parameter the data do not determine.
-fn standard_errors(j: &Mat<Real>, sum_of_squares: Real, m: usize, n: usize) -> Vec<Real> {
+pub fn standard_errors(j: &Mat<Real>, sum_of_squares: Real, m: usize, n: usize) -> Vec<Real> {
     let s2 = if m > n {
         sum_of_squares / (m - n) as Real
     } else {

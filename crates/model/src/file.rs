@@ -310,6 +310,9 @@ struct FileMechanism {
     /// (degrees; metres for translational coordinates)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     reference_deg: Option<std::collections::BTreeMap<String, Real>>,
+    /// muscle_passive: scale of the torques (default 1)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    scale: Option<Real>,
 }
 
 /// τ = k₁(e^(−k₂(q − q₁)) − 1) − k₃(e^(k₄(q − q₂)) − 1) − c q̇
@@ -734,8 +737,8 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             ("exponential", m.exponentials.is_some()),
             ("muscles", m.muscles.is_some()),
             (
-                "length_dependent/reference_deg",
-                m.length_dependent.is_some() || m.reference_deg.is_some(),
+                "length_dependent/reference_deg/scale",
+                m.length_dependent.is_some() || m.reference_deg.is_some() || m.scale.is_some(),
             ),
         ];
         let own: &[&str] = match kind {
@@ -745,7 +748,7 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
             "coordinate_limit" => &["limit"],
             "bushing" => &["bushing"],
             "joint_exponential" => &["exponential"],
-            "muscle_passive" => &["muscles", "length_dependent/reference_deg"],
+            "muscle_passive" => &["muscles", "length_dependent/reference_deg/scale"],
             "wrapping" => &["muscles"],
             _ => &[],
         };
@@ -895,6 +898,7 @@ pub fn from_str(text: &str, file: Option<&Path>) -> Result<Model, ModelError> {
                     muscles: m.muscles.clone().unwrap_or_default(),
                     length_dependent: m.length_dependent.unwrap_or(true),
                     reference,
+                    scale: m.scale.unwrap_or(1.0),
                 })
             }
             "wrapping" => MechanismKind::Wrapping(Wrapping {
@@ -1285,6 +1289,7 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                     muscles: None,
                     length_dependent: None,
                     reference_deg: None,
+                    scale: None,
                 };
                 match &m.kind {
                     MechanismKind::Gravity(Gravity::Forearm(o)) => {
@@ -1362,6 +1367,7 @@ pub fn to_string(model: &Model) -> Result<String, ModelError> {
                     MechanismKind::MusclePassive(mp) => {
                         out.muscles = Some(mp.muscles.clone());
                         out.length_dependent = Some(mp.length_dependent);
+                        out.scale = (mp.scale != 1.0).then_some(mp.scale);
                         out.reference_deg = Some(
                             mp.reference
                                 .iter()

@@ -261,6 +261,7 @@ pub fn muscle_passive() -> MusclePassive {
         muscles: Vec::new(),
         length_dependent: true,
         reference: vec![("wrist_dev".into(), 0.0), ("wrist_flex".into(), 0.0)],
+        scale: 1.0,
     }
 }
 

@@ -181,6 +181,14 @@ pub struct MusclePassive {
     /// Coordinates held while the single-joint curves are sampled
     /// (others at their defaults), e.g. the wrist at 0 [rad or m].
     pub reference: Vec<(String, Real)>,
+    /// Scale s of the torques, τ_q = s Σᵢ Fᵀᵢ rᵢ,q (default 1): a
+    /// subject's passive muscle torques relative to the architecture's, as
+    /// `digitus fit --add muscle_passive` fits it (an amplitude of the
+    /// torques, not of the fibre force: a stronger fibre would stretch its
+    /// compliant tendon and shorten itself, so its torque is not
+    /// proportional). In forward dynamics with excitations it scales the
+    /// units' whole tendon force.
+    pub scale: Real,
 }
 
 /// Whether muscle paths wrap over their obstacles: seed 003's WRAP versus

@@ -310,6 +310,12 @@ impl Model {
                             Some(_) => {}
                         }
                     }
+                    if !(mp.scale.is_finite() && mp.scale >= 0.0) {
+                        return Err(mechanism_error(
+                            &m.name,
+                            format!("scale must be finite and >= 0, got {}", mp.scale),
+                        ));
+                    }
                     for (c, v) in &mp.reference {
                         self.check_coordinate(&m.name, c)?;
                         if !v.is_finite() {
@@ -397,11 +403,14 @@ impl CompiledModel {
     }
 
     /// The muscles whose length-dependent passive forces the enabled
-    /// `muscle_passive` mechanisms apply: (muscle index, Hill unit).
-    pub fn passive_muscles(&self) -> impl Iterator<Item = (usize, &HillMuscle)> {
-        self.muscle_passive
-            .iter()
-            .flat_map(|mp| mp.length_dependent_units().iter().map(|(m, u)| (*m, u)))
+    /// `muscle_passive` mechanisms apply: (muscle index, Hill unit, the
+    /// mechanism's torque scale).
+    pub fn passive_muscles(&self) -> impl Iterator<Item = (usize, &HillMuscle, Real)> {
+        self.muscle_passive.iter().flat_map(|mp| {
+            mp.length_dependent_units()
+                .iter()
+                .map(move |(m, u)| (*m, u, mp.scale()))
+        })
     }
 
     /// True if the model has passive joint forces switched on.

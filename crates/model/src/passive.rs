@@ -249,6 +249,8 @@ impl CompiledBushing {
 #[derive(Clone, Debug)]
 pub(crate) struct MusclePassiveForces {
     units: Vec<(usize, HillMuscle)>,
+    /// Scale of the torques (the mechanism's `scale`).
+    scale: Real,
     /// Single-joint torque-angle curves replacing the length-dependent
     /// forces: (coordinate, τ(q) [N·m]).
     replacement: Option<Vec<(CoordinateIndex, Function)>>,
@@ -289,6 +291,7 @@ impl MusclePassiveForces {
         }
         let mut out = Self {
             units,
+            scale: mp.scale,
             replacement: None,
         };
         if mp.length_dependent {
@@ -358,7 +361,7 @@ impl MusclePassiveForces {
                 .equilibrium(g.length, 0.0)
                 .map_err(|e| ModelError::Evaluation(format!("muscle '{name}': {e}")))?;
             for (t, r) in tau.iter_mut().zip(&g.moment_arms) {
-                *t += s.tendon_force * r;
+                *t += self.scale * s.tendon_force * r;
             }
         }
         Ok(())
@@ -393,6 +396,11 @@ impl MusclePassiveForces {
             None => &self.units,
             Some(_) => &[],
         }
+    }
+
+    /// The mechanism's torque scale.
+    pub(crate) fn scale(&self) -> Real {
+        self.scale
     }
 }
 

@@ -942,12 +942,15 @@ impl<'a> Exporter<'a> {
                     // OpenSim muscles always carry their passive forces:
                     // all muscles, length dependent and on is what an
                     // OpenSim model is, so nothing needs writing
-                    let exact = mech.enabled && mp.length_dependent && mp.muscles.is_empty();
+                    let exact = mech.enabled
+                        && mp.length_dependent
+                        && mp.muscles.is_empty()
+                        && mp.scale == 1.0;
                     if !exact {
                         self.note(
                             "mechanism",
                             &mech.name,
-                            "OpenSim muscles always pull passively, all of them and length-dependently: a switched-off, partial or single-joint muscle_passive mechanism cannot be written",
+                            "OpenSim muscles always pull passively, all of them, length-dependently and unscaled: a switched-off, partial, single-joint or scaled muscle_passive mechanism cannot be written",
                             true,
                         );
                     }

@@ -591,6 +591,7 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
                 muscles: Vec::new(),
                 length_dependent: true,
                 reference: Vec::new(),
+                scale: 1.0,
             }),
         });
     }

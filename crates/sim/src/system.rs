@@ -62,6 +62,8 @@ pub enum MuscleStates {
 struct Unit {
     muscle: usize,
     hill: HillMuscle,
+    /// Its mechanism's torque scale (`muscle_passive.scale`).
+    scale: Real,
     excitation: Real,
     /// Crosses a free coordinate (else evaluated only for outputs).
     in_dynamics: bool,
@@ -151,7 +153,7 @@ impl<'a> MotionSystem<'a> {
             .collect();
         let mut units = Vec::new();
         let (mut n_fiber, mut n_activation) = (0, 0);
-        for (m, hill) in model.passive_muscles() {
+        for (m, hill, scale) in model.passive_muscles() {
             let crossed = model.crossed_coordinates(m);
             let in_dynamics = free.iter().any(|c| crossed.contains(c));
             let mut unit = Unit {
@@ -161,6 +163,7 @@ impl<'a> MotionSystem<'a> {
                 fiber_state: None,
                 activation_state: None,
                 hill: hill.clone(),
+                scale,
             };
             if let MuscleStates::Dynamic {
                 excitations,
@@ -417,6 +420,7 @@ impl<'a> MotionSystem<'a> {
                     hill.equilibrium(g.length, a).map_err(err)?.tendon_force
                 }
             };
+            let force = unit.scale * force;
             out.tendon[k] = force;
             for (t, r) in tau.iter_mut().zip(&g.moment_arms) {
                 *t += force * r;

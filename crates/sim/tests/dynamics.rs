@@ -306,6 +306,7 @@ fn muscle_states_settle_at_the_closed_form_balance() {
         name: "muscle_passive".into(),
         enabled: true,
         kind: MechanismKind::MusclePassive(digitus_model::MusclePassive {
+            scale: 1.0,
             muscles: vec![],
             length_dependent: true,
             reference: vec![],
