@@ -225,6 +225,7 @@ fn every_command_has_help() {
         &["muscle"],
         &["muscle", "curves"],
         &["fit-slack"],
+        &["fit"],
     ] {
         let mut args = cmd.to_vec();
         args.push("--help");
@@ -1015,4 +1016,85 @@ fn study_hidden_effects_reports_the_summary() {
         &["study", "hidden-effects", "--replicates", "0"],
         "--replicates",
     );
+}
+
+/// `digitus fit --add`: the bundled hidden-effect set (passive muscle
+/// forces hidden at amplitude 1.59 × strength 0.93 = 1.48, truth.json)
+/// fitted with them added: the held-out error falls from tens of noise SDs
+/// to the noise, the amplitude's interval lies near the truth, the written
+/// model loads and holds the fitted torque scale; bad input fails cleanly
+/// and writes nothing.
+#[test]
+fn fit_adds_a_mechanism_and_writes_the_fitted_model() {
+    let dir = temp_dir("fit");
+    let out = dir.join("fitted.toml");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/hidden-effect");
+    let o = out.to_string_lossy().to_string();
+    let v = json(&[
+        "fit",
+        "--data",
+        data,
+        "--add",
+        "muscle_passive",
+        "--out",
+        &o,
+        "--json",
+    ]);
+    let before = v["before"]["heldout_rmse_over_sigma"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    let after = v["after"]["heldout_rmse_over_sigma"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    assert!(
+        before > 10.0 && after < 1.2,
+        "held-out RMS/σ {before} -> {after}"
+    );
+    let p = v["parameters"]
+        .as_array()
+        .and_then(|a| {
+            a.iter()
+                .find(|p| p["parameter"] == "muscle_passive.amplitude")
+        })
+        .unwrap_or_else(|| panic!("{v}"));
+    let value = p["value"].as_f64().unwrap_or(f64::NAN);
+    let ci: Vec<f64> = p["ci95"]
+        .as_array()
+        .map_or(vec![], |a| a.iter().filter_map(|x| x.as_f64()).collect());
+    assert!(ci.len() == 2 && ci[0] < value && value < ci[1], "{p}");
+    assert!((value - 1.48).abs() < 0.1, "{p}");
+    let text = std::fs::read_to_string(&out).unwrap_or_else(|e| panic!("{e}"));
+    let scale = text
+        .lines()
+        .find_map(|l| l.strip_prefix("scale = "))
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .unwrap_or(f64::NAN);
+    assert!(
+        (scale - value).abs() < 1e-3 * value,
+        "written scale {scale}, fitted {value}"
+    );
+    let k = json(&["kinematics", "--model", &o, "--json"]);
+    assert!(k.is_object());
+    let bad = dir.join("bad.toml");
+    let b = bad.to_string_lossy().to_string();
+    fails_with(
+        &["fit", "--data", data, "--add", "tenodesis", "--out", &b],
+        "unknown mechanism 'tenodesis'",
+    );
+    fails_with(
+        &[
+            "fit",
+            "--data",
+            data,
+            "--add",
+            "muscle_passive",
+            "--free",
+            "gravity",
+            "--out",
+            &b,
+        ],
+        "must include the added mechanism",
+    );
+    assert!(!bad.exists());
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -363,6 +363,38 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Add a mechanism to a model: switch it on, fit its parameters with
+    /// the model's own free ones, write the model with the fitted values.
+    ///
+    /// Prints RMSE before and after on the training and held-out trials,
+    /// and every fitted parameter with its 95 % confidence interval and
+    /// where the written model holds it. --free lists the mechanisms whose
+    /// amplitudes are fitted (comma-separated; default: the model's own
+    /// that the data see, plus the added one); the joint-angle offsets are
+    /// always fitted. --json prints {"mechanism", "free", "before":
+    /// {"rmse", "heldout_rmse", ...}, "after": {...}, "parameters":
+    /// [{"parameter", "value", "standard_error", "ci95", "unit",
+    /// "determined", "written"}], "model_out"} (docs/cli.md).
+    Fit {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The measurement set's folder (with measurements.toml).
+        #[arg(long, value_name = "DIR")]
+        data: PathBuf,
+        /// The mechanism to add (`digitus mechanisms` lists them).
+        #[arg(long, value_name = "MECHANISM")]
+        add: String,
+        /// The mechanisms whose amplitudes are fitted (comma-separated).
+        #[arg(long, value_name = "PARAMS", value_delimiter = ',')]
+        free: Option<Vec<String>>,
+        /// The model file to write.
+        #[arg(long, value_name = "MODEL")]
+        out: PathBuf,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Studies of the diagnosis on synthetic data.
     Study {
         /// The study.

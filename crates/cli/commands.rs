@@ -184,6 +184,17 @@ pub fn run(command: &Command) -> Result<Report> {
             let m = load::model(model.model.as_deref())?;
             crate::diagnose::compare(&m, data, out)
         }
+        Command::Fit {
+            model,
+            data,
+            add,
+            free,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::diagnose::fit(&m, data, add, free.as_deref(), out)
+        }
         Command::Diagnose {
             model,
             data,
@@ -428,6 +439,7 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::Synth { json, .. }
         | Command::Compare { json, .. }
         | Command::Diagnose { json, .. }
+        | Command::Fit { json, .. }
         | Command::Study {
             command: StudyCommand::HiddenEffects { json, .. },
         }

@@ -1165,23 +1165,31 @@ pub fn diagnose(model: &Model, data: &Path, out: &Path, auto: bool) -> Result<Re
         std::fs::create_dir_all(out)
             .map_err(|e| anyhow!("{}: cannot create the folder: {e}", out.display()))?;
         let after = out.join("model-after.toml");
-        digitus_model::file::write(&a.model, &after)?;
-        messages.push(format!("wrote {}", after.display()));
+        // the last fit's values written in: every mechanism it holds at a
+        // non-zero amplitude (those the model had and those added)
+        let held: Vec<usize> = (0..MECHANISMS.len())
+            .filter(|&m| last.baseline.amplitudes[m] != 0.0)
+            .collect();
+        let (after_model, written) =
+            digitus_diagnose::addition::write_fitted(model, &last.baseline, &held)
+                .with_context(ctx)?;
+        digitus_model::file::write(&after_model, &after)?;
+        messages.push(format!(
+            "wrote {} (the final fit's values)",
+            after.display()
+        ));
         for s in &a.steps {
-            match a.model.mechanism(&s.added) {
-                Some(m) if m.enabled => {}
-                _ => messages.push(format!(
-                    "warning: {}: the model file has no mechanism '{}' to switch on; the diagnosis added it, the written model lacks it",
+            if let Some(w) = written
+                .iter()
+                .find(|w| MECHANISMS[w.column] == s.added && w.note.starts_with("not written"))
+            {
+                messages.push(format!(
+                    "warning: {}: {}: {}",
                     after.display(),
-                    s.added
-                )),
+                    s.added,
+                    w.note
+                ));
             }
-        }
-        if !a.steps.is_empty() {
-            messages.push(format!(
-                "note: {} switches the added mechanisms on at their nominal values; the fitted amplitudes are in the JSON (final.baseline.amplitudes)",
-                after.display()
-            ));
         }
         json = diagnosis_json(&a.first);
         let mut fin = diagnosis_json(last);
@@ -1216,6 +1224,91 @@ pub fn diagnose(model: &Model, data: &Path, out: &Path, auto: bool) -> Result<Re
         text,
         json: Value::Object(json),
         messages,
+    })
+}
+
+/// `digitus fit`: add `mechanism` to `model`, fit it on the set in `data`,
+/// write the fitted model to `out`.
+pub fn fit(
+    model: &Model,
+    data: &Path,
+    mechanism: &str,
+    free: Option<&[String]>,
+    out: &Path,
+) -> Result<Report> {
+    let set = read_set(data)?;
+    let folds = Options::default().folds;
+    let a = digitus_diagnose::addition::add(model, &set, mechanism, free, folds).with_context(
+        || {
+            format!(
+                "adding '{mechanism}' to model '{}' on the measurements in {}",
+                model.name,
+                data.display()
+            )
+        },
+    )?;
+    digitus_model::file::write(&a.model, out)?;
+    let mut text = format!(
+        "model '{}' + {} against '{}' ({} observations in {} trials); fitted: {}\n\n",
+        model.name,
+        a.mechanism,
+        set.name,
+        set.unmasked().count(),
+        set.trials.len(),
+        a.free.join(", ")
+    );
+    let _ = writeln!(text, "                     training              held out");
+    let _ = writeln!(
+        text,
+        "                     RMSE        RMS/σ     RMSE        RMS/σ"
+    );
+    for (label, f) in [("before", &a.before), ("after", &a.after)] {
+        let _ = writeln!(
+            text,
+            "  {label:<18} {:<11} {:<9} {:<11} {}",
+            sig(f.rmse),
+            ratio(f.rmse_over_sigma),
+            sig(f.heldout_rmse),
+            ratio(f.heldout_rmse_over_sigma)
+        );
+    }
+    let _ = writeln!(
+        text,
+        "  (RMSE in SI units: N m for torques, m for moment arms)\n"
+    );
+    let _ = writeln!(text, "fitted parameters (95 % confidence intervals):");
+    for e in &a.parameters {
+        let _ = writeln!(
+            text,
+            "  {:<34} {:>10} [{}, {}] {}{}",
+            e.parameter,
+            sig(e.value),
+            sig(e.ci95[0]),
+            sig(e.ci95[1]),
+            e.unit,
+            if e.determined {
+                String::new()
+            } else {
+                "  (not determined by these data)".into()
+            }
+        );
+        if !e.written.is_empty() {
+            let _ = writeln!(text, "{}", wrap(&e.written, 76, "      "));
+        }
+    }
+    let mut json = Map::new();
+    json.insert("model".into(), json!(model.name));
+    json.insert("set".into(), json!(set.name));
+    json.insert("mechanism".into(), json!(a.mechanism));
+    json.insert("free".into(), json!(a.free));
+    json.insert("before".into(), fitted_json(&a.before));
+    json.insert("after".into(), fitted_json(&a.after));
+    json.insert("parameters".into(), serde_json::to_value(&a.parameters)?);
+    json.insert("model_out".into(), json!(out));
+    Ok(Report {
+        text,
+        json: Value::Object(json),
+        messages: vec![format!("wrote {}", out.display())],
     })
 }
 

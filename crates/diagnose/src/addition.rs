@@ -138,7 +138,6 @@ pub fn add(
     // the written factors so far, per mechanism column, and the slack scale
     let mut total = [1.0; MECHANISMS.len()];
     let mut total_slack = 1.0;
-    let mut notes: Vec<(usize, String)> = Vec::new();
     for round in 0..ROUNDS {
         let mut ev = Evaluator::new(&current)?;
         ev.include(mechanism)?;
@@ -156,27 +155,36 @@ pub fn add(
                 }
             }
             total_slack *= fit.slack;
-            notes = written.into_iter().map(|w| (w.column, w.note)).collect();
+            current = next;
         }
         if (round > 0 && settled) || round + 1 == ROUNDS {
             let mut parameters = estimates(&data, &fit, &free, &total, total_slack)?;
-            for e in &mut parameters {
-                let key = e.parameter.split('.').next().unwrap_or_default();
-                if let Some((_, note)) = notes.iter().find(|(m, _)| MECHANISMS[*m] == key) {
-                    e.written.clone_from(note);
+            // the original model with the factors of every round at once
+            let mut whole = fit.clone();
+            for w in &written {
+                if w.factor.is_some() {
+                    whole.amplitudes[w.column] = total[w.column];
                 }
             }
-            let model = if settled { current } else { next };
+            whole.slack = total_slack;
+            let (model_out, notes) = write_fitted(model, &whole, &free)?;
+            for e in &mut parameters {
+                let key = e.parameter.split('.').next().unwrap_or_default();
+                if let Some(w) = notes.iter().find(|w| MECHANISMS[w.column] == key)
+                    && e.written.is_empty()
+                {
+                    e.written.clone_from(&w.note);
+                }
+            }
             return Ok(Addition {
                 mechanism: mechanism.to_string(),
                 free: free.iter().map(|&m| MECHANISMS[m].to_string()).collect(),
                 before,
                 after: fit,
                 parameters,
-                model,
+                model: model_out,
             });
         }
-        current = next;
     }
     Err(DiagnoseError::Fit(format!("no fit in {ROUNDS} rounds")))
 }
@@ -346,9 +354,7 @@ fn estimates(
             "deg".into(),
             s < 0.9 * OFFSET_PRIOR_SD,
         );
-        e.written =
-            "not written: a joint-angle offset is the measurement's calibration, not the model's"
-                .into();
+        e.written = "not written (the measurement's calibration)".into();
         out.push(e);
     }
     Ok(out)

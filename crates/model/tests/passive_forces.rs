@@ -247,11 +247,14 @@ fn hand_with_extrinsics(mp: digitus_model::MusclePassive) -> Model {
 }
 
 /// The passive muscle torques are the negative gradient of the muscles'
-/// elastic energy V = Σ ∫ Fᵀ(L) dL (Simpson quadrature of the tendon force
+/// elastic energy V = Σ ∫ Fᵀ(L) dL times the mechanism's scale (Simpson quadrature of the tendon force
 /// over the muscle-tendon length), by central differences in q.
 #[test]
 fn muscle_passive_torques_are_the_gradient_of_their_elastic_energy() {
+    // the mechanism's torque scale s multiplies the energy: τ = −s ∂V/∂q
+    let scale = 1.6;
     let m = hand_with_extrinsics(digitus_model::MusclePassive {
+        scale,
         muscles: vec![],
         length_dependent: true,
         reference: vec![],
@@ -317,7 +320,7 @@ fn muscle_passive_torques_are_the_gradient_of_their_elastic_energy() {
         let (mut qp, mut qm) = (q.clone(), q.clone());
         qp[k] += h;
         qm[k] -= h;
-        let fd = -(energy(&qp) - energy(&qm)) / (2.0 * h);
+        let fd = -scale * (energy(&qp) - energy(&qm)) / (2.0 * h);
         assert!(
             (tau[k] - fd).abs() < 1e-5 + 1e-4 * fd.abs(),
             "{name}: {} vs {fd}",
@@ -339,6 +342,7 @@ fn muscle_passive_torques_are_the_gradient_of_their_elastic_energy() {
 #[test]
 fn single_joint_replacement_matches_at_the_reference_and_ignores_the_wrist() {
     let dependent = hand_with_extrinsics(digitus_model::MusclePassive {
+        scale: 1.0,
         muscles: vec!["FLEX".into(), "EXT".into()],
         length_dependent: true,
         reference: vec![],
@@ -346,6 +350,7 @@ fn single_joint_replacement_matches_at_the_reference_and_ignores_the_wrist() {
     .compile()
     .unwrap_or_else(|e| panic!("{e}"));
     let single = hand_with_extrinsics(digitus_model::MusclePassive {
+        scale: 1.0,
         muscles: vec!["FLEX".into(), "EXT".into()],
         length_dependent: false,
         reference: vec![("wrist_flex".into(), 0.0)],
