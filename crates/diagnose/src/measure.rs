@@ -7,9 +7,12 @@
 //! unit in which the value round-trips exactly.
 //!
 //! A channel's file format follows its extension: `.csv` (or anything but
-//! `.sto`/`.mot`) is the long CSV read here; `.sto`/`.mot` time series are
-//! reserved for later and rejected for now. Time-series samples already fit
-//! the types: an [`Observation`] carries an optional `time` [s].
+//! `.sto`/`.mot`) is the long CSV read here; a `.sto`/`.mot` channel is a
+//! time-series trial's motion file (OpenSim Storage): the trial names its
+//! prescribed and free coordinates, and every sample of a free coordinate
+//! is a joint-angle [`Observation`] with its `time` [s] and the prescribed
+//! coordinates' values as its posture. Time series are read; writing them
+//! is refused for now.
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
@@ -256,6 +259,23 @@ pub struct Trial {
     /// Named conditions (free-form; numbers are kept as their text, e.g.
     /// `wrist_deg = -30` gives `"-30"`).
     pub conditions: BTreeMap<String, String>,
+    /// A time-series trial's motion: its file and which coordinates are
+    /// inputs and which move freely (`None` for a static trial).
+    pub motion: Option<TrialMotion>,
+}
+
+/// The motion of a time-series trial (a tenodesis trial: the wrist moved by
+/// the experimenter, the relaxed fingers free).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct TrialMotion {
+    /// The `.sto`/`.mot` file (relative to the set's folder) holding the
+    /// coordinates over time.
+    pub file: String,
+    /// Coordinates that follow the file (the trial's inputs).
+    pub prescribed: Vec<String>,
+    /// Coordinates that move freely (their columns are the observations;
+    /// the first sample is the initial state).
+    pub free: Vec<String>,
 }
 
 /// A channel: one kind of observation in one file, with its unit and noise.
@@ -429,6 +449,16 @@ impl MeasurementSet {
             check_name(&t.id)
                 .and_then(|_| check_name(&t.group))
                 .map_err(|m| err(&manifest, Fault::BadValue, format!("trial {i}: {m}")))?;
+            if t.motion.is_some() {
+                return Err(err(
+                    &manifest,
+                    Fault::Unsupported,
+                    format!(
+                        "trial '{}': writing time-series trials is not supported yet (they are read)",
+                        t.id
+                    ),
+                ));
+            }
             if !ids.insert(t.id.as_str()) {
                 return Err(err(
                     &manifest,
@@ -450,6 +480,16 @@ impl MeasurementSet {
         for (i, c) in self.channels.iter().enumerate() {
             check_file_name(&c.file)
                 .map_err(|(f, m)| err(&manifest, f, format!("channel {i}: {m}")))?;
+            if is_time_series_file(&c.file) {
+                return Err(err(
+                    &manifest,
+                    Fault::Unsupported,
+                    format!(
+                        "channel {i}: '{}': writing .sto/.mot time series is not supported yet (they are read)",
+                        c.file
+                    ),
+                ));
+            }
             if !c.kind.accepts_unit(&c.unit) {
                 return Err(err(
                     &manifest,
@@ -612,14 +652,6 @@ fn check_file_name(file: &str) -> Result<(), (Fault, String)> {
     let p = Path::new(file);
     if file.trim().is_empty() {
         return Err((Fault::MissingValue, "an empty file name".into()));
-    }
-    if is_time_series_file(file) {
-        return Err((
-            Fault::Unsupported,
-            format!(
-                "'{file}': .sto/.mot time series are not supported yet; use a long CSV with a time column"
-            ),
-        ));
     }
     if p.is_absolute()
         || p.components()
@@ -841,6 +873,11 @@ struct RawTrial {
     forearm: Option<Spanned<String>>,
     #[serde(default)]
     conditions: BTreeMap<String, Spanned<toml::Value>>,
+    motion: Option<Spanned<String>>,
+    #[serde(default)]
+    prescribed: Vec<String>,
+    #[serde(default)]
+    free: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -947,12 +984,60 @@ fn read_manifest(dir: &Path, load: Load) -> Result<MeasurementSet, MeasureError>
             };
             conditions.insert(key, s);
         }
+        let motion = match t.motion {
+            Some(m) => {
+                let m_at = at(m.span().start, "motion");
+                let file = m.into_inner();
+                if !is_time_series_file(&file) {
+                    return Err(invalid(
+                        m_at,
+                        Fault::BadValue,
+                        format!("motion '{file}': expected a .sto or .mot file"),
+                    ));
+                }
+                check_file_name(&file).map_err(|(f, msg)| invalid(m_at.clone(), f, msg))?;
+                if t.free.is_empty() {
+                    return Err(invalid(
+                        m_at,
+                        Fault::MissingKey,
+                        "a trial with a motion needs `free`: the coordinates that move freely (its observations)",
+                    ));
+                }
+                for c in &t.prescribed {
+                    check_name(c).map_err(|msg| invalid(m_at.clone(), Fault::MissingValue, msg))?;
+                    if t.free.contains(c) {
+                        return Err(invalid(
+                            m_at,
+                            Fault::BadValue,
+                            format!("coordinate '{c}' is both prescribed and free"),
+                        ));
+                    }
+                }
+                for c in &t.free {
+                    check_name(c).map_err(|msg| invalid(m_at.clone(), Fault::MissingValue, msg))?;
+                }
+                Some(TrialMotion {
+                    file,
+                    prescribed: t.prescribed,
+                    free: t.free,
+                })
+            }
+            None if !t.prescribed.is_empty() || !t.free.is_empty() => {
+                return Err(invalid(
+                    id_at,
+                    Fault::MissingKey,
+                    "`prescribed` and `free` need a `motion` file",
+                ));
+            }
+            None => None,
+        };
         trial_lines.push(id_at.line.unwrap_or(0));
         trials.push(Trial {
             id,
             group,
             forearm,
             conditions,
+            motion,
         });
     }
     if trials.is_empty() {
@@ -976,6 +1061,29 @@ fn read_manifest(dir: &Path, load: Load) -> Result<MeasurementSet, MeasureError>
         let file_at = at(c.file.span().start, "file");
         let file = c.file.into_inner();
         check_read_file_name(&file).map_err(|(f, m)| invalid(file_at.clone(), f, m))?;
+        if is_time_series_file(&file) {
+            if kind != Kind::JointAngle {
+                return Err(invalid(
+                    file_at,
+                    Fault::BadValue,
+                    format!(
+                        "'{file}': a .sto/.mot channel holds joint angles (kind joint_angle), not {kind}"
+                    ),
+                ));
+            }
+            if !trials
+                .iter()
+                .any(|t| t.motion.as_ref().is_some_and(|m| m.file == file))
+            {
+                return Err(invalid(
+                    file_at,
+                    Fault::BadValue,
+                    format!(
+                        "'{file}': no [[trial]] has motion = \"{file}\" (a time-series channel reads its trial's motion file)"
+                    ),
+                ));
+            }
+        }
         let unit_at = at(c.unit.span().start, "unit");
         let unit = c.unit.into_inner().trim().to_string();
         if !kind.accepts_unit(&unit) {
@@ -1040,14 +1148,6 @@ fn read_manifest(dir: &Path, load: Load) -> Result<MeasurementSet, MeasureError>
 fn check_read_file_name(file: &str) -> Result<(), (Fault, String)> {
     if file.trim().is_empty() {
         return Err((Fault::MissingValue, "an empty file name".into()));
-    }
-    if is_time_series_file(file) {
-        return Err((
-            Fault::Unsupported,
-            format!(
-                "'{file}': .sto/.mot time series are not supported yet; use a long CSV with a time column"
-            ),
-        ));
     }
     Ok(())
 }
@@ -1538,7 +1638,11 @@ fn read_with(dir: &Path, load: Load) -> Result<MeasurementSet, MeasureError> {
         let channels: Vec<usize> = (0..set.channels.len())
             .filter(|&i| set.channels[i].file == *file)
             .collect();
-        read_csv(&set, file, &channels, &trial_ids, &mut observations, load)?;
+        if is_time_series_file(file) {
+            read_motion(&set, file, channels[0], &mut observations, load)?;
+        } else {
+            read_csv(&set, file, &channels, &trial_ids, &mut observations, load)?;
+        }
     }
     for c in &set.channels {
         if !observations
@@ -1557,6 +1661,122 @@ fn read_with(dir: &Path, load: Load) -> Result<MeasurementSet, MeasureError> {
     }
     set.observations = observations;
     Ok(set)
+}
+
+/// The observations of a time-series channel: its trial's motion file
+/// (OpenSim Storage), one joint-angle observation per sample and free
+/// coordinate, its posture the prescribed coordinates' values at that
+/// sample [rad] and its time [s]. The channel's unit must agree with the
+/// file's `inDegrees` header.
+fn read_motion(
+    set: &MeasurementSet,
+    file: &str,
+    channel: usize,
+    out: &mut Vec<Observation>,
+    load: Load,
+) -> Result<(), MeasureError> {
+    let path = set.dir.join(file);
+    let text = load(&path)?;
+    let table = digitus_motion::read_storage(&text, Some(&path))
+        .map_err(|e| invalid(motion_at(&path, &e), Fault::Syntax, e.to_string()))?;
+    let c = &set.channels[channel];
+    let degrees = table.meta.in_degrees.unwrap_or(false);
+    let unit_degrees = c.unit == "deg";
+    if degrees != unit_degrees {
+        return Err(invalid(
+            At::file(&path),
+            Fault::UnitMismatch,
+            format!(
+                "the header says inDegrees={}, the channel's unit is '{}'",
+                if degrees { "yes" } else { "no" },
+                c.unit
+            ),
+        ));
+    }
+    let Some(time) = table.time().map(|t| t.to_vec()) else {
+        return Err(invalid(
+            At::file(&path),
+            Fault::MissingColumn,
+            "no time column",
+        ));
+    };
+    let column = |name: &str| -> Result<Vec<Real>, MeasureError> {
+        let v = table.column(name).ok_or_else(|| {
+            invalid(
+                At::file(&path),
+                Fault::MissingColumn,
+                format!(
+                    "no column '{name}' (the file has {})",
+                    table.labels().join(", ")
+                ),
+            )
+        })?;
+        v.iter()
+            .map(|x| {
+                c.kind
+                    .to_si(*x, &c.unit)
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| {
+                        invalid(
+                            At::file(&path),
+                            Fault::NonFinite,
+                            format!("column '{name}': {x} is not a finite angle"),
+                        )
+                    })
+            })
+            .collect()
+    };
+    // the data rows' lines: the non-blank lines after the column labels
+    // (the line after `endheader`)
+    let rows: Vec<usize> = {
+        let lines: Vec<&str> = text.lines().collect();
+        let end = lines
+            .iter()
+            .position(|l| l.trim().eq_ignore_ascii_case("endheader"))
+            .unwrap_or(0);
+        (end + 2..lines.len())
+            .filter(|&i| !lines[i].trim().is_empty())
+            .map(|i| i + 1)
+            .collect()
+    };
+    // every trial that names this file as its motion
+    for (ti, t) in set.trials.iter().enumerate() {
+        let Some(m) = t.motion.as_ref().filter(|m| m.file == file) else {
+            continue;
+        };
+        let prescribed: Vec<(String, Vec<Real>)> = m
+            .prescribed
+            .iter()
+            .map(|n| Ok((n.clone(), column(n)?)))
+            .collect::<Result<_, MeasureError>>()?;
+        for name in &m.free {
+            let values = column(name)?;
+            for (k, v) in values.iter().enumerate() {
+                out.push(Observation {
+                    kind: Kind::JointAngle,
+                    trial: ti,
+                    muscle: None,
+                    coordinate: Some(name.clone()),
+                    value: *v,
+                    sd: c.sd,
+                    time: Some(time[k]),
+                    posture: prescribed.iter().map(|(n, p)| (n.clone(), p[k])).collect(),
+                    masked: false,
+                    file: file.to_string(),
+                    line: rows.get(k).copied().unwrap_or(0),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Where a motion file's error is.
+fn motion_at(path: &Path, e: &digitus_motion::MotionError) -> At {
+    match e.line() {
+        Some(l) => At::line(path, l),
+        None => At::file(path),
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -2022,6 +2242,7 @@ mod tests {
                 group: "t".into(),
                 forearm: None,
                 conditions: BTreeMap::new(),
+                motion: None,
             }],
             channels: vec![Channel {
                 kind: Kind::MomentArm,

@@ -251,6 +251,7 @@ fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
                 .into_iter()
                 .map(|(k, v)| (k.to_string(), v))
                 .collect(),
+            motion: None,
         });
         trials.len() - 1
     };

@@ -180,12 +180,14 @@ fn awkward_set() -> MeasurementSet {
                 ("odd key".to_string(), "line\nbreak \\ \"q\"".to_string()),
             ]
             .into(),
+            motion: None,
         },
         Trial {
             id: "t2".into(),
             group: "t2".into(),
             forearm: None,
             conditions: Default::default(),
+            motion: None,
         },
     ];
     let channels = vec![
@@ -744,9 +746,9 @@ fn malformed_csv_and_manifest() {
         (
             "sto",
             MANIFEST_OK.replace("torques.csv", "angles.sto"),
-            Fault::Unsupported,
+            Fault::BadValue,
             13,
-            "not supported yet",
+            "a .sto/.mot channel holds joint angles",
         ),
     ];
     for (name, manifest, fault, line, words) in manifest_cases {
@@ -764,4 +766,115 @@ fn missing_files_are_io_errors_naming_the_path() {
     write_files(&dir, &[(MANIFEST, MANIFEST_OK)]);
     let e = measure::read(&dir).unwrap_err();
     assert!(e.to_string().contains("torques.csv"), "{e}");
+}
+
+fn tenodesis_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tenodesis")
+}
+
+/// A time-series trial: its .sto motion (inDegrees=yes) gives one
+/// joint-angle observation per sample and free coordinate, in radians,
+/// with its time and the prescribed wrist angle at that time as posture.
+#[test]
+fn reads_a_time_series_trial() {
+    let set = read_ok(&tenodesis_dir());
+    let m = set.trials[0].motion.as_ref().unwrap();
+    assert_eq!(m.prescribed, ["wrist_flex"]);
+    assert_eq!(m.free, ["mcp2_flex", "pip2_flex", "dip2_flex"]);
+    assert_eq!(set.observations.len(), 15);
+    let pip: Vec<&Observation> = set
+        .observations
+        .iter()
+        .filter(|o| o.coordinate.as_deref() == Some("pip2_flex"))
+        .collect();
+    assert_eq!(pip.len(), 5);
+    let o = pip[3];
+    assert_eq!(o.kind, Kind::JointAngle);
+    assert_eq!(o.time, Some(0.75));
+    assert!((o.value - 36f64.to_radians()).abs() < 1e-15);
+    assert!((o.sd.unwrap() - 1.5f64.to_radians()).abs() < 1e-15);
+    assert_eq!(o.posture.len(), 1);
+    assert_eq!(o.posture[0].0, "wrist_flex");
+    assert!((o.posture[0].1 - (-20f64).to_radians()).abs() < 1e-15);
+    assert_eq!(o.line, 11, "the sample's line in the file");
+    // writing time series is not supported yet: refused, not half-written
+    let out = scratch("tenodesis-write");
+    let e = measure::write(&set, &out).unwrap_err();
+    assert_eq!(e.fault(), Some(Fault::Unsupported), "{e}");
+    assert!(!out.join(MANIFEST).exists());
+}
+
+/// Time-series errors name the file and what was expected.
+#[test]
+fn time_series_errors() {
+    let manifest = std::fs::read_to_string(tenodesis_dir().join(MANIFEST)).unwrap();
+    let sto = std::fs::read_to_string(tenodesis_dir().join("tenodesis1.sto")).unwrap();
+    let run = |name: &str, m: &str, s: &str| -> MeasureError {
+        let dir = scratch(name);
+        write_files(&dir, &[(MANIFEST, m), ("tenodesis1.sto", s)]);
+        measure::read(&dir)
+            .err()
+            .unwrap_or_else(|| panic!("{name}: read succeeded"))
+    };
+    // the unit disagrees with the header
+    let e = run(
+        "ts-unit",
+        &manifest.replace("unit = \"deg\"", "unit = \"rad\""),
+        &sto,
+    );
+    check(
+        &e,
+        Fault::UnitMismatch,
+        "tenodesis1.sto",
+        None,
+        "inDegrees=yes",
+    );
+    // a free coordinate the file lacks
+    let e = run(
+        "ts-column",
+        &manifest,
+        &sto.replace("dip2_flex", "dip3_flex"),
+    );
+    check(
+        &e,
+        Fault::MissingColumn,
+        "tenodesis1.sto",
+        None,
+        "no column 'dip2_flex'",
+    );
+    // a motion without free coordinates
+    let m = manifest.replace("free = [\"mcp2_flex\", \"pip2_flex\", \"dip2_flex\"]\n", "");
+    let e = run("ts-free", &m, &sto);
+    check(&e, Fault::MissingKey, MANIFEST, Some(12), "needs `free`");
+    // a .sto channel no trial names as its motion
+    let m = manifest.replace("motion = \"tenodesis1.sto\"", "motion = \"other.sto\"");
+    let e = run("ts-trial", &m, &sto);
+    check(
+        &e,
+        Fault::BadValue,
+        MANIFEST,
+        Some(19),
+        "no [[trial]] has motion",
+    );
+    // prescribed and free at once
+    let m = manifest.replace(
+        "prescribed = [\"wrist_flex\"]",
+        "prescribed = [\"pip2_flex\"]",
+    );
+    let e = run("ts-both", &m, &sto);
+    check(
+        &e,
+        Fault::BadValue,
+        MANIFEST,
+        Some(12),
+        "both prescribed and free",
+    );
+    // a malformed number in the file: its line
+    let e = run(
+        "ts-number",
+        &manifest,
+        &sto.replace("0.5\t0\t20", "0.5\tzero\t20"),
+    );
+    assert_eq!(e.fault(), Some(Fault::Syntax), "{e}");
+    assert!(e.to_string().contains("tenodesis1.sto:10"), "{e}");
 }
