@@ -11,6 +11,7 @@
 //! * [`diagnose`]: fit, screen, confirm.
 //! * [`addition`]: add a mechanism, fit it with confidence intervals,
 //!   write the fitted model.
+//! * [`series`]: joint-angle time series predicted by forward dynamics.
 //! * [`synth`]: measurement sets from a truth with a hidden mechanism.
 
 pub mod addition;
@@ -20,5 +21,6 @@ pub mod measure;
 pub mod mechanisms;
 pub mod predict;
 pub mod score;
+pub mod series;
 pub mod study;
 pub mod synth;
