@@ -11,8 +11,8 @@
 //! time-series trial's motion file (OpenSim Storage): the trial names its
 //! prescribed and free coordinates, and every sample of a free coordinate
 //! is a joint-angle [`Observation`] with its `time` [s] and the prescribed
-//! coordinates' values as its posture. Time series are read; writing them
-//! is refused for now.
+//! coordinates' values as its posture (read and written, one motion file
+//! per trial).
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
@@ -449,15 +449,35 @@ impl MeasurementSet {
             check_name(&t.id)
                 .and_then(|_| check_name(&t.group))
                 .map_err(|m| err(&manifest, Fault::BadValue, format!("trial {i}: {m}")))?;
-            if t.motion.is_some() {
-                return Err(err(
-                    &manifest,
-                    Fault::Unsupported,
-                    format!(
-                        "trial '{}': writing time-series trials is not supported yet (they are read)",
-                        t.id
-                    ),
-                ));
+            if let Some(m) = &t.motion {
+                check_file_name(&m.file)
+                    .map_err(|(f, msg)| err(&manifest, f, format!("trial '{}': {msg}", t.id)))?;
+                if !is_time_series_file(&m.file) || m.free.is_empty() {
+                    return Err(err(
+                        &manifest,
+                        Fault::BadValue,
+                        format!(
+                            "trial '{}': a motion needs a .sto/.mot file and free coordinates",
+                            t.id
+                        ),
+                    ));
+                }
+                if self
+                    .trials
+                    .iter()
+                    .filter(|u| u.motion.as_ref().is_some_and(|n| n.file == m.file))
+                    .count()
+                    > 1
+                {
+                    return Err(err(
+                        &manifest,
+                        Fault::Unsupported,
+                        format!(
+                            "trial '{}': writing one motion file for several trials is not supported",
+                            t.id
+                        ),
+                    ));
+                }
             }
             if !ids.insert(t.id.as_str()) {
                 return Err(err(
@@ -480,12 +500,18 @@ impl MeasurementSet {
         for (i, c) in self.channels.iter().enumerate() {
             check_file_name(&c.file)
                 .map_err(|(f, m)| err(&manifest, f, format!("channel {i}: {m}")))?;
-            if is_time_series_file(&c.file) {
+            if is_time_series_file(&c.file)
+                && (c.kind != Kind::JointAngle
+                    || !self
+                        .trials
+                        .iter()
+                        .any(|t| t.motion.as_ref().is_some_and(|m| m.file == c.file)))
+            {
                 return Err(err(
                     &manifest,
-                    Fault::Unsupported,
+                    Fault::BadValue,
                     format!(
-                        "channel {i}: '{}': writing .sto/.mot time series is not supported yet (they are read)",
+                        "channel {i}: '{}': a .sto/.mot channel holds a trial's motion (joint angles)",
                         c.file
                     ),
                 ));
@@ -1895,6 +1921,15 @@ fn manifest_text(set: &MeasurementSet) -> String {
                 .collect();
             t.push_str(&format!("conditions = {{ {} }}\n", items.join(", ")));
         }
+        if let Some(m) = &tr.motion {
+            let list = |v: &[String]| {
+                let items: Vec<String> = v.iter().map(|s| toml_str(s)).collect();
+                format!("[{}]", items.join(", "))
+            };
+            t.push_str(&format!("motion = {}\n", toml_str(&m.file)));
+            t.push_str(&format!("prescribed = {}\n", list(&m.prescribed)));
+            t.push_str(&format!("free = {}\n", list(&m.free)));
+        }
     }
     for c in &set.channels {
         t.push_str("\n[[channel]]\n");
@@ -1916,6 +1951,89 @@ fn manifest_text(set: &MeasurementSet) -> String {
         }
     }
     t
+}
+
+/// A time-series trial's motion file: OpenSim Storage with a time column,
+/// the prescribed then the free coordinates, in the channel's unit
+/// (`inDegrees` accordingly). Every sample needs every free coordinate.
+fn motion_text(set: &MeasurementSet, file: &str) -> Result<String, MeasureError> {
+    let at = || At::file(&set.dir.join(file));
+    let fail = |fault, m: String| invalid(at(), fault, m);
+    let (ti, motion) = set
+        .trials
+        .iter()
+        .enumerate()
+        .find_map(|(i, t)| t.motion.as_ref().filter(|m| m.file == file).map(|m| (i, m)))
+        .ok_or_else(|| fail(Fault::UnknownTrial, format!("no trial has motion '{file}'")))?;
+    let channel = set
+        .channels
+        .iter()
+        .find(|c| c.file == file)
+        .ok_or_else(|| {
+            fail(
+                Fault::UnknownChannel,
+                format!("no channel of file '{file}'"),
+            )
+        })?;
+    let degrees = channel.unit == "deg";
+    let obs: Vec<&Observation> = set
+        .observations
+        .iter()
+        .filter(|o| o.file == file && o.trial == ti)
+        .collect();
+    let mut times: Vec<Real> = obs.iter().filter_map(|o| o.time).collect();
+    times.sort_by(Real::total_cmp);
+    times.dedup();
+    let labels: Vec<String> = motion
+        .prescribed
+        .iter()
+        .chain(&motion.free)
+        .cloned()
+        .collect();
+    let mut rows = vec![vec![Real::NAN; labels.len()]; times.len()];
+    for o in &obs {
+        let Some(k) = o.time.and_then(|t| times.iter().position(|x| *x == t)) else {
+            return Err(fail(
+                Fault::MissingValue,
+                format!("an observation of '{file}' has no time"),
+            ));
+        };
+        let mut put = |name: &str, v: Real| {
+            if let Some(j) = labels.iter().position(|l| l == name) {
+                rows[k][j] = if degrees { v.to_degrees() } else { v };
+            }
+        };
+        if let Some(c) = o
+            .coordinate
+            .as_deref()
+            .filter(|c| motion.free.iter().any(|f| f == c))
+        {
+            put(c, o.value);
+        }
+        for (name, v) in &o.posture {
+            if motion.prescribed.contains(name) {
+                put(name, *v);
+            }
+        }
+    }
+    if let Some((k, j)) = rows
+        .iter()
+        .enumerate()
+        .find_map(|(k, r)| r.iter().position(|v| !v.is_finite()).map(|j| (k, j)))
+    {
+        return Err(fail(
+            Fault::MissingValue,
+            format!("no value of '{}' at {} s", labels[j], times[k]),
+        ));
+    }
+    let table = digitus_motion::Table::new(labels, Some(times), rows)
+        .map_err(|e| fail(Fault::BadValue, e.to_string()))?
+        .with_meta(digitus_motion::Metadata {
+            name: Some(set.trials[ti].id.clone()),
+            in_degrees: Some(degrees),
+            ..Default::default()
+        });
+    digitus_motion::write_storage(&table).map_err(|e| fail(Fault::BadValue, e.to_string()))
 }
 
 fn csv_text(set: &MeasurementSet, file: &str) -> Result<String, MeasureError> {
@@ -2085,7 +2203,12 @@ pub fn write(set: &MeasurementSet, dir: &Path) -> Result<(), MeasureError> {
         }
     }
     for file in files {
-        write_atomic(&dir.join(file), &csv_text(set, file)?)?;
+        let text = if is_time_series_file(file) {
+            motion_text(set, file)?
+        } else {
+            csv_text(set, file)?
+        };
+        write_atomic(&dir.join(file), &text)?;
     }
     write_atomic(&dir.join(MANIFEST), &manifest_text(set))
 }

@@ -797,11 +797,18 @@ fn reads_a_time_series_trial() {
     assert_eq!(o.posture[0].0, "wrist_flex");
     assert!((o.posture[0].1 - (-20f64).to_radians()).abs() < 1e-15);
     assert_eq!(o.line, 11, "the sample's line in the file");
-    // writing time series is not supported yet: refused, not half-written
+    // written and read back: the same trial, samples and values (degrees
+    // written as the shortest text: within an ulp of the radians)
     let out = scratch("tenodesis-write");
-    let e = measure::write(&set, &out).unwrap_err();
-    assert_eq!(e.fault(), Some(Fault::Unsupported), "{e}");
-    assert!(!out.join(MANIFEST).exists());
+    measure::write(&set, &out).unwrap_or_else(|e| panic!("{e}"));
+    let back = read_ok(&out);
+    assert_eq!(back.trials, set.trials);
+    assert_eq!(back.observations.len(), set.observations.len());
+    for (a, b) in back.observations.iter().zip(&set.observations) {
+        assert_eq!((a.time, &a.coordinate), (b.time, &b.coordinate));
+        assert!((a.value - b.value).abs() <= 4.0 * f64::EPSILON * b.value.abs().max(1.0));
+        assert!((a.posture[0].1 - b.posture[0].1).abs() <= 4.0 * f64::EPSILON);
+    }
 }
 
 /// Time-series errors name the file and what was expected.
