@@ -344,6 +344,12 @@ fn estimates(
             2.0 * Z95 * s < range[1] - range[0],
         ));
     }
+    // free mechanisms these observations do not see at all
+    for &mech in free.iter().filter(|m| !amplitudes.contains(m)) {
+        let (parameter, unit, factor, _) = parameter_of(mech);
+        let value = fit.amplitudes[mech] * factor * total[mech];
+        out.push(estimate(parameter, value, Real::INFINITY, unit, false));
+    }
     let names = &data.design.offset_names;
     for k in 0..n_off {
         let s = se[first_offset + k];
