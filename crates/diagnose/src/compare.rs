@@ -5,10 +5,49 @@
 
 use crate::measure::{Kind, MeasurementSet};
 use crate::predict::{Evaluator, PredictError};
+use crate::series;
 use digitus_math::Real;
 use digitus_model::Model;
 use serde::Serialize;
 use std::collections::BTreeMap;
+
+/// The model's prediction [SI] of every unmasked observation, in order:
+/// the static ones from the [`Evaluator`] (the model as it is, no
+/// offsets), the joint angles of time-series trials by forward dynamics
+/// ([`series::predict_trial`]).
+pub fn predictions(model: &Model, set: &MeasurementSet) -> Result<Vec<Real>, PredictError> {
+    let timed = |o: &crate::measure::Observation| {
+        o.kind == Kind::JointAngle && set.trials[o.trial].motion.is_some()
+    };
+    let used: Vec<usize> = (0..set.observations.len())
+        .filter(|&i| !set.observations[i].masked)
+        .collect();
+    let mut out = vec![Real::NAN; set.observations.len()];
+    let mut still = set.clone();
+    still.observations.retain(|o| !o.masked && !timed(o));
+    if !still.observations.is_empty() {
+        let ev = Evaluator::new(model)?;
+        let design = ev.design(&still)?;
+        let c = ev.contributions(&design, &vec![0.0; design.offset_coordinates.len()])?;
+        let rows = used.iter().filter(|&&i| !timed(&set.observations[i]));
+        for (&i, p) in rows.zip(&c.model) {
+            out[i] = *p;
+        }
+    }
+    if used.iter().any(|&i| timed(&set.observations[i])) {
+        let compiled = model
+            .compile()
+            .map_err(|e| PredictError::Model(e.to_string()))?;
+        for (t, trial) in set.trials.iter().enumerate() {
+            if trial.motion.is_some() {
+                for (i, p) in series::predict_trial(&compiled, set, t)? {
+                    out[i] = p;
+                }
+            }
+        }
+    }
+    Ok(used.iter().map(|&i| out[i]).collect())
+}
 
 /// One observation against the model.
 #[derive(Clone, Debug, Serialize)]
@@ -86,13 +125,11 @@ pub struct Comparison {
 
 /// Compare `model` with `set` as it is (no parameter fitted).
 pub fn compare(model: &Model, set: &MeasurementSet) -> Result<Comparison, PredictError> {
-    let ev = Evaluator::new(model)?;
-    let design = ev.design(set)?;
-    let c = ev.contributions(&design, &vec![0.0; design.offset_coordinates.len()])?;
+    let predicted = predictions(model, set)?;
     let observations: Vec<_> = set.observations.iter().filter(|o| !o.masked).collect();
     let points: Vec<Point> = observations
         .iter()
-        .zip(&c.model)
+        .zip(&predicted)
         .map(|(o, p)| {
             let measured = o.kind.to_report(o.value);
             let predicted = o.kind.to_report(*p);

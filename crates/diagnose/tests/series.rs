@@ -182,3 +182,29 @@ fn extending_the_wrist_flexes_the_relaxed_fingers() {
         without.to_degrees()
     );
 }
+
+/// `compare` predicts a time-series trial's angles by forward dynamics:
+/// each point carries its own sample's prediction (the first sample is the
+/// initial state, so its residual is zero), and the joints' structures
+/// keep the relaxed finger within its range.
+#[test]
+fn compare_predicts_time_series_by_simulation() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tenodesis");
+    let set = measure::read(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let mut model = hand::default_hand();
+    for m in &mut model.mechanisms {
+        if library_name(&m.kind) == Some("intrinsic_passive") {
+            m.enabled = true;
+        }
+    }
+    let c = digitus_diagnose::compare::compare(&model, &set).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(c.points.len(), 15);
+    for (p, o) in c.points.iter().zip(&set.observations) {
+        assert_eq!(Some(&p.coordinate), o.coordinate.as_ref());
+        assert!(p.predicted.is_finite(), "{p:?}");
+        assert!((-30.0..120.0).contains(&p.predicted), "{p:?}");
+        if o.time == Some(0.0) {
+            assert!(p.residual.abs() < 1e-9, "{p:?}");
+        }
+    }
+}
