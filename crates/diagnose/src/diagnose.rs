@@ -26,7 +26,9 @@
 
 use crate::measure::MeasurementSet;
 use crate::mechanisms::{self, Mechanism};
-use crate::predict::{Contributions, Design, Evaluator, MECHANISMS, PredictError, column};
+use crate::predict::{
+    Contributions, Design, Evaluator, MECHANISMS, MuscleLengths, PredictError, column,
+};
 use crate::score;
 use digitus_math::Real;
 use digitus_model::Model;
@@ -313,8 +315,10 @@ impl<'a> Data<'a> {
             let lin = match (given.take(), previous.take()) {
                 (Some(l), _) => l,
                 (None, Some(p)) if distance(&p.derivatives_at, &offsets) < DERIVATIVES_VALID => {
+                    let (c, lengths) = self.evaluator.evaluate(&self.design, &offsets)?;
                     Linear {
-                        c: self.evaluator.contributions(&self.design, &offsets)?,
+                        c,
+                        lengths,
                         offsets: offsets.clone(),
                         derivatives_at: p.derivatives_at,
                         dc: p.dc,
@@ -488,6 +492,11 @@ struct Linear {
     /// Where the derivatives `dc` were taken.
     derivatives_at: Vec<Real>,
     c: Contributions,
+    /// The passive muscles' lengths and moment arms behind `c`, kept so
+    /// that the same linearisation at another slack length
+    /// ([`Linear::for_data`], the slack search's every step) evaluates no
+    /// path.
+    lengths: MuscleLengths,
     dc: Vec<Contributions>,
 }
 
@@ -521,7 +530,7 @@ const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
 impl Linear {
     fn at(data: &Data, offsets: &[Real]) -> Result<Self, DiagnoseError> {
         let ev = data.evaluator;
-        let c = ev.contributions(&data.design, offsets)?;
+        let (c, lengths) = ev.evaluate(&data.design, offsets)?;
         let mut dc = Vec::with_capacity(offsets.len());
         for k in 0..offsets.len() {
             let mut plus = offsets.to_vec();
@@ -547,18 +556,24 @@ impl Linear {
             offsets: offsets.to_vec(),
             derivatives_at: offsets.to_vec(),
             c,
+            lengths,
             dc,
         })
     }
 
-    /// The same linearisation for other data of the same design (another
-    /// shape of a mechanism): their contributions at the same offsets, the
+    /// The same linearisation for other data of the same design at other
+    /// tendon slack lengths ([`Data::with_slack`]): their contributions at
+    /// the same offsets (the passive muscle forces recomputed from the
+    /// kept geometry, which the slack lengths do not change), the
     /// derivatives kept.
     fn for_data(&self, data: &Data) -> Result<Self, DiagnoseError> {
         Ok(Self {
             offsets: self.offsets.clone(),
             derivatives_at: self.derivatives_at.clone(),
-            c: data.evaluator.contributions(&data.design, &self.offsets)?,
+            c: data
+                .evaluator
+                .reshape(&data.design, &self.c, &self.lengths)?,
+            lengths: self.lengths.clone(),
             dc: self.dc.clone(),
         })
     }

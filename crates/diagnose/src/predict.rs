@@ -20,8 +20,10 @@ use crate::mechanisms::SKIN_STIFFNESS;
 use digitus_math::Real;
 use digitus_model::{CompiledModel, Model};
 use digitus_model::{ForearmOrientation, Gravity, MechanismKind, MusclePassive};
+use digitus_muscle::HillMuscle;
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Errors of prediction.
 #[derive(Debug, thiserror::Error)]
@@ -75,17 +77,44 @@ pub struct Design {
     /// coordinates they list (only those get the offsets: the others sit
     /// at the model's defaults, not measured).
     postures: Vec<(Vec<Real>, Option<ForearmOrientation>, Vec<usize>)>,
+    /// The distinct joint-angle states of the postures: postures that
+    /// differ only in their forearm orientation share one, since nothing
+    /// but gravity depends on the orientation. Everything else (the
+    /// passive forces, the muscle geometry) is computed once per shape, and
+    /// gravity once per posture at the shape's poses.
+    shapes: Vec<Shape>,
+    /// Each posture's shape (index in `shapes`).
+    shape_of: Vec<usize>,
     /// Coordinates the postures list: those that get offsets.
     pub offset_coordinates: Vec<usize>,
-    /// The muscles' passive forces restricted to the muscles that cross a
-    /// coordinate whose torque is observed, their tendon slack lengths
-    /// scaled by `slack`.
-    muscle_passive: Option<CompiledModel>,
-    /// The slack-length scale of `muscle_passive`.
+    /// The model restricted to the passive forces of the muscles that
+    /// cross a coordinate whose torque is observed, compiled once with the
+    /// model's tendon slack lengths: its paths give their geometry, which
+    /// does not depend on the slack lengths (shared, not copied, by the
+    /// designs of other shapes).
+    muscle_passive: Option<Arc<CompiledModel>>,
+    /// Those muscles' Hill units with the tendon slack lengths scaled by
+    /// `slack`: (muscle index, unit), in the model's order.
+    passive_units: Vec<(usize, HillMuscle)>,
+    /// The slack-length scale of `passive_units`.
     pub slack: Real,
     torque_coordinates: Vec<usize>,
     /// Their names.
     pub offset_names: Vec<String>,
+}
+
+/// One joint-angle state of a design's postures.
+#[derive(Clone, Debug)]
+struct Shape {
+    /// Angles as measured [rad] and the coordinates listed (that get the
+    /// offsets), as in its postures.
+    q: Vec<Real>,
+    listed: Vec<usize>,
+    /// Its postures with torque observations (gravity is computed for
+    /// these, each in its forearm orientation).
+    torque_postures: Vec<usize>,
+    /// The muscles whose moment arms are observed at one of its postures.
+    muscles: Vec<usize>,
 }
 
 impl Design {
@@ -384,29 +413,33 @@ impl Evaluator {
             .collect();
         torque_coordinates.sort();
         torque_coordinates.dedup();
+        let (shapes, shape_of) = shapes(&rows, &postures);
         let mut design = Design {
             rows,
             postures,
+            shapes,
+            shape_of,
             offset_names: offsets.iter().map(|&c| names[c].to_string()).collect(),
             offset_coordinates: offsets,
             muscle_passive: None,
+            passive_units: Vec::new(),
             slack: 1.0,
             torque_coordinates,
         };
+        design.muscle_passive = self.passive_variant(&design)?.map(Arc::new);
         self.set_slack(&mut design, 1.0)?;
         Ok(design)
     }
 
-    /// Recompile `design`'s passive muscle forces with the tendon slack
-    /// lengths scaled by `slack` (the mechanism's shape parameter).
-    pub fn set_slack(&self, design: &mut Design, slack: Real) -> Result<(), PredictError> {
-        design.slack = slack;
-        design.muscle_passive = None;
+    /// The model with only the passive forces of the muscles that cross a
+    /// coordinate whose torque `design` observes, compiled (`None` if the
+    /// model has no passive muscle forces or no such muscle).
+    fn passive_variant(&self, design: &Design) -> Result<Option<CompiledModel>, PredictError> {
         let Some(template) = &self.muscle_passive else {
-            return Ok(());
+            return Ok(None);
         };
         if design.torque_coordinates.is_empty() {
-            return Ok(());
+            return Ok(None);
         }
         let crossing: Vec<String> = (0..self.model.muscles.len())
             .filter(|&m| {
@@ -418,7 +451,7 @@ impl Evaluator {
             .map(|m| self.model.muscles[m].name.clone())
             .collect();
         if crossing.is_empty() {
-            return Ok(());
+            return Ok(None);
         }
         let mut variant = template.clone();
         for x in &mut variant.mechanisms {
@@ -426,16 +459,32 @@ impl Evaluator {
                 p.muscles.clone_from(&crossing);
             }
         }
-        for m in &mut variant.muscles {
-            if let Some(h) = &mut m.hill {
-                h.tendon_slack_length *= slack;
-            }
+        variant
+            .compile()
+            .map(Some)
+            .map_err(|e| PredictError::Model(e.to_string()))
+    }
+
+    /// Set `design`'s passive muscle forces to the tendon slack lengths
+    /// scaled by `slack` (the mechanism's shape parameter): their Hill
+    /// units are rebuilt, the compiled paths kept (the geometry does not
+    /// depend on the slack lengths).
+    pub fn set_slack(&self, design: &mut Design, slack: Real) -> Result<(), PredictError> {
+        design.slack = slack;
+        design.passive_units.clear();
+        let Some(cm) = &design.muscle_passive else {
+            return Ok(());
+        };
+        for (m, _) in cm.passive_muscles() {
+            let muscle = &cm.muscles[m];
+            let mut hill = muscle.hill.clone().ok_or_else(|| {
+                PredictError::Model(format!("muscle '{}' has no Hill model", muscle.name))
+            })?;
+            hill.tendon_slack_length *= slack;
+            let unit = HillMuscle::new(&hill)
+                .map_err(|e| PredictError::Model(format!("muscle '{}': {e}", muscle.name)))?;
+            design.passive_units.push((m, unit));
         }
-        design.muscle_passive = Some(
-            variant
-                .compile()
-                .map_err(|e| PredictError::Model(e.to_string()))?,
-        );
         Ok(())
     }
 
@@ -456,52 +505,105 @@ impl Evaluator {
         design: &Design,
         offsets: &[Real],
     ) -> Result<Contributions, PredictError> {
-        let n_m = MECHANISMS.len();
-        // per posture: torques per mechanism (n_coords each), and the
-        // moment arms of the muscles asked for
-        let need_torque: Vec<bool> = (0..design.postures.len())
-            .map(|p| {
-                design.rows.iter().any(|r| {
-                    r.posture == p && matches!(r.kind, Kind::PassiveTorque | Kind::JointTorque)
-                })
-            })
-            .collect();
-        let mut muscles_at: Vec<Vec<usize>> = vec![Vec::new(); design.postures.len()];
-        for r in &design.rows {
-            if let Some(m) = r.muscle
-                && !muscles_at[r.posture].contains(&m)
-            {
-                muscles_at[r.posture].push(m);
-            }
-        }
-        let per_posture: Vec<Result<PostureValues, String>> = design
-            .postures
+        self.evaluate(design, offsets).map(|(c, _)| c)
+    }
+
+    /// [`Self::contributions`] with the passive muscles' geometry they were
+    /// computed from, for [`Self::reshape`].
+    pub fn evaluate(
+        &self,
+        design: &Design,
+        offsets: &[Real],
+    ) -> Result<(Contributions, MuscleLengths), PredictError> {
+        let per_shape: Vec<Result<ShapeValues, String>> = design
+            .shapes
             .par_iter()
-            .enumerate()
-            .map(|(p, (q0, forearm, listed))| {
-                let mut q = q0.clone();
+            .map(|shape| {
+                let mut q = shape.q.clone();
                 for (c, d) in design.offset_coordinates.iter().zip(offsets) {
-                    if listed.contains(c) {
+                    if shape.listed.contains(c) {
                         q[*c] += d;
                     }
                 }
-                self.at(design, &q, *forearm, need_torque[p], &muscles_at[p])
+                self.at(design, shape, &q)
             })
             .collect();
-        let values: Vec<PostureValues> = per_posture
+        let mut values: Vec<ShapeValues> = per_shape
             .into_iter()
             .collect::<Result<_, _>>()
             .map_err(PredictError::Model)?;
+        let c = self.assemble(design, &values);
+        let lengths = MuscleLengths {
+            per_shape: values
+                .iter_mut()
+                .map(|v| std::mem::take(&mut v.passive))
+                .collect(),
+        };
+        Ok((c, lengths))
+    }
+
+    /// The contributions `c` (an evaluation of `design` at other slack
+    /// lengths, with the geometry `lengths` it returned) at `design`'s
+    /// slack lengths: only the passive muscle forces change, recomputed
+    /// from the cached lengths and moment arms, without evaluating a path.
+    pub fn reshape(
+        &self,
+        design: &Design,
+        c: &Contributions,
+        lengths: &MuscleLengths,
+    ) -> Result<Contributions, PredictError> {
+        let mp = column_of("muscle_passive");
+        let mut out = c.clone();
+        if design.muscle_passive.is_none() || lengths.per_shape.len() != design.shapes.len() {
+            return Ok(out);
+        }
+        let n_c = self.model.skeleton.n_coordinates();
+        let torques: Vec<Option<Vec<Real>>> = design
+            .shapes
+            .iter()
+            .zip(&lengths.per_shape)
+            .map(|(shape, geometry)| {
+                (!shape.torque_postures.is_empty())
+                    .then(|| self.passive_muscle_torque(design, geometry, n_c))
+                    .transpose()
+            })
+            .collect::<Result<_, _>>()
+            .map_err(PredictError::Model)?;
+        let shape_of = &design.shape_of;
+        for (i, r) in design.rows.iter().enumerate() {
+            if r.muscle.is_some() {
+                continue;
+            }
+            let Some(t) = &torques[shape_of[r.posture]] else {
+                continue;
+            };
+            out.columns[mp][i] = t[r.coordinate];
+            out.model[i] = (0..MECHANISMS.len())
+                .map(|m| self.present[m] * out.columns[m][i])
+                .sum();
+        }
+        Ok(out)
+    }
+
+    /// Every row's contributions from the values at the shapes.
+    fn assemble(&self, design: &Design, values: &[ShapeValues]) -> Contributions {
+        let n_m = MECHANISMS.len();
+        let shape_of = &design.shape_of;
         let mut model = Vec::with_capacity(design.len());
         let mut columns = vec![Vec::with_capacity(design.len()); n_m];
         for r in &design.rows {
-            let v = &values[r.posture];
+            let v = &values[shape_of[r.posture]];
             let mut col = [0.0; MECHANISMS.len()];
             match r.muscle {
                 None => {
                     for (m, t) in v.torque.iter().enumerate() {
                         col[m] = t.as_ref().map_or(0.0, |t| t[r.coordinate]);
                     }
+                    col[column_of("gravity")] = v
+                        .gravity
+                        .iter()
+                        .find(|(p, _)| *p == r.posture)
+                        .map_or(0.0, |(_, g)| g[r.coordinate]);
                     model.push((0..n_m).map(|m| self.present[m] * col[m]).sum());
                 }
                 Some(mu) => {
@@ -522,40 +624,64 @@ impl Evaluator {
                 columns[m].push(col[m]);
             }
         }
-        Ok(Contributions { model, columns })
+        Contributions { model, columns }
     }
 
-    /// The values at one posture.
-    fn at(
+    /// The passive muscle forces' generalised forces from their geometry
+    /// (one length and moment arms per unit of `design`), each unit's
+    /// tendon force at static equilibrium through its moment arms.
+    fn passive_muscle_torque(
         &self,
         design: &Design,
-        q: &[Real],
-        forearm: Option<ForearmOrientation>,
-        torque: bool,
-        muscles: &[usize],
-    ) -> Result<PostureValues, String> {
+        geometry: &[(Real, Vec<Real>)],
+        n_coordinates: usize,
+    ) -> Result<Vec<Real>, String> {
+        let mut tau = vec![0.0; n_coordinates];
+        for ((m, unit), (length, arms)) in design.passive_units.iter().zip(geometry) {
+            let s = unit
+                .equilibrium(*length, 0.0)
+                .map_err(|e| format!("muscle '{}': {e}", self.model.muscles[*m].name))?;
+            for (t, r) in tau.iter_mut().zip(arms) {
+                *t += s.tendon_force * r;
+            }
+        }
+        Ok(tau)
+    }
+
+    /// The values at one shape, its angles shifted to `q`.
+    fn at(&self, design: &Design, shape: &Shape, q: &[Real]) -> Result<ShapeValues, String> {
         let sk = &self.model.skeleton;
         let poses = sk.poses(q).map_err(|e| e.to_string())?;
         let zeros = vec![0.0; sk.n_coordinates()];
-        let mut out = PostureValues {
+        let mut out = ShapeValues {
             torque: vec![None; MECHANISMS.len()],
-            muscles: muscles.to_vec(),
+            gravity: Vec::new(),
+            passive: Vec::new(),
+            muscles: shape.muscles.clone(),
             arms: Vec::new(),
         };
-        if torque {
-            let g = self.gravity(forearm);
-            let b = sk
-                .bias_forces(&poses, &zeros, &g)
-                .map_err(|e| e.to_string())?;
-            out.torque[column_of("gravity")] = Some(b.iter().map(|x| -x).collect());
-            for (name, variant) in [
-                ("intrinsic_passive", &self.intrinsic),
-                ("muscle_passive", &design.muscle_passive),
-            ] {
-                if let Some(cm) = variant {
-                    out.torque[column_of(name)] =
-                        Some(cm.passive_forces(q, &zeros).map_err(|e| e.to_string())?);
+        if !shape.torque_postures.is_empty() {
+            for &p in &shape.torque_postures {
+                let g = self.gravity(design.postures[p].1);
+                let b = sk
+                    .bias_forces(&poses, &zeros, &g)
+                    .map_err(|e| e.to_string())?;
+                out.gravity.push((p, b.iter().map(|x| -x).collect()));
+            }
+            if let Some(cm) = &self.intrinsic {
+                out.torque[column_of("intrinsic_passive")] =
+                    Some(cm.passive_forces(q, &zeros).map_err(|e| e.to_string())?);
+            }
+            if let Some(cm) = &design.muscle_passive {
+                for (m, _) in &design.passive_units {
+                    let name = &cm.muscles[*m].name;
+                    let g = cm
+                        .muscle_geometry(&poses, *m)
+                        .map_err(|e| format!("muscle '{name}': {e}"))?;
+                    out.passive.push((g.length, g.moment_arms));
                 }
+                out.torque[column_of("muscle_passive")] =
+                    Some(self.passive_muscle_torque(design, &out.passive, zeros.len())?);
             }
             if !self.skin.is_empty() {
                 let mut t = zeros.clone();
@@ -570,7 +696,7 @@ impl Evaluator {
                 out.torque[column_of("skin_ligaments")] = Some(t);
             }
         }
-        for &m in muscles {
+        for &m in &shape.muscles {
             let geo = |cm: &CompiledModel, held: bool| -> Result<Vec<Real>, String> {
                 let poses = cm.skeleton.poses(q).map_err(|e| e.to_string())?;
                 let g = if held {
@@ -612,12 +738,66 @@ fn column_of(name: &str) -> usize {
     column(name).unwrap_or(0)
 }
 
-/// Values at one posture.
+/// Values at one shape.
 #[derive(Clone, Debug)]
-struct PostureValues {
+struct ShapeValues {
+    /// Generalised forces per mechanism but gravity.
     torque: Vec<Option<Vec<Real>>>,
+    /// Gravity's per posture with torques: (posture, generalised forces).
+    gravity: Vec<(usize, Vec<Real>)>,
+    /// The passive units' lengths and moment arms.
+    passive: Vec<(Real, Vec<Real>)>,
     muscles: Vec<usize>,
     arms: Vec<Arms>,
+}
+
+/// The passive muscles' geometry behind an evaluation
+/// ([`Evaluator::evaluate`]): per shape of the design, each passive unit's
+/// length [m] and moment arms [m] at the evaluation's offsets. Kept so
+/// that another slack length ([`Evaluator::reshape`]) costs the units'
+/// equilibria, not the paths (most of an evaluation's time).
+#[derive(Clone, Debug, Default)]
+pub struct MuscleLengths {
+    per_shape: Vec<Vec<(Real, Vec<Real>)>>,
+}
+
+/// The distinct joint-angle states of `postures` (equal angles and listed
+/// coordinates), with the postures with torque rows and the muscles with
+/// moment-arm rows of each, and each posture's shape.
+fn shapes(
+    rows: &[Row],
+    postures: &[(Vec<Real>, Option<ForearmOrientation>, Vec<usize>)],
+) -> (Vec<Shape>, Vec<usize>) {
+    let mut index: HashMap<(Vec<u64>, &[usize]), usize> = HashMap::new();
+    let mut shapes: Vec<Shape> = Vec::new();
+    let mut shape_of = Vec::with_capacity(postures.len());
+    for (q, _, listed) in postures {
+        let key = (q.iter().map(|v| v.to_bits()).collect(), listed.as_slice());
+        let k = *index.entry(key).or_insert_with(|| {
+            shapes.push(Shape {
+                q: q.clone(),
+                listed: listed.clone(),
+                torque_postures: Vec::new(),
+                muscles: Vec::new(),
+            });
+            shapes.len() - 1
+        });
+        shape_of.push(k);
+    }
+    for r in rows {
+        let shape = &mut shapes[shape_of[r.posture]];
+        if matches!(r.kind, Kind::PassiveTorque | Kind::JointTorque)
+            && !shape.torque_postures.contains(&r.posture)
+        {
+            shape.torque_postures.push(r.posture);
+        }
+        if let Some(m) = r.muscle
+            && !shape.muscles.contains(&m)
+        {
+            shape.muscles.push(m);
+        }
+    }
+    (shapes, shape_of)
 }
 
 /// Moment arms of one muscle at one posture [m], per coordinate.
