@@ -581,16 +581,11 @@ impl Linear {
     /// ŷ(a, δ) ≈ ŷ(a, δ₀) + Σ_k ∂ŷ/∂δ_k (δ_k − δ₀,k).
     fn predict(&self, data: &Data, a: &[Real], offsets: &[Real]) -> Vec<Real> {
         let ev = data.evaluator;
-        let mut p = ev.predict(&self.c, a);
-        for (k, d) in self.dc.iter().enumerate() {
-            let step = offsets[k] - self.offsets[k];
-            if step != 0.0 {
-                for (pi, di) in p.iter_mut().zip(ev.predict(d, a)) {
-                    *pi += di * step;
-                }
-            }
-        }
-        p
+        let moved: Vec<usize> = (0..a.len()).filter(|&m| a[m] != ev.present[m]).collect();
+        let terms = Terms::new(self, ev, a, &moved, offsets);
+        (0..data.y.len())
+            .map(|i| terms.value(self, i, &mut |_, _| {}))
+            .collect()
     }
 
     /// Bounded least squares of the linearised model over the amplitudes
@@ -607,13 +602,19 @@ impl Linear {
             .filter(|&i| mask.is_none_or(|m| m[i]))
             .collect();
         let n_off = self.offsets.len();
+        let ev = data.evaluator;
+        let mut varying: Vec<usize> = (0..a0.len())
+            .filter(|&m| free.contains(&m) || a0[m] != ev.present[m])
+            .collect();
+        varying.sort();
         let mut problem = LinearProblem {
             lin: self,
             data,
             a0,
             free,
+            varying,
             rows: &rows,
-            weights: vec![1.0; rows.len()],
+            root_weights: vec![1.0; rows.len()],
         };
         let mut start: Vec<Real> = free.iter().map(|&m| a0[m]).collect();
         start.extend(
@@ -646,7 +647,10 @@ impl Linear {
                 .iter()
                 .map(|&i| (data.y[i] - p[i]) / data.sigma[i])
                 .collect();
-            problem.weights = score::huber_weights(&u, score::HUBER_C);
+            problem.root_weights = score::huber_weights(&u, score::HUBER_C)
+                .iter()
+                .map(|w| w.sqrt())
+                .collect();
             start.clone_from(&f.parameters);
             fit = Some(f);
         }
@@ -664,9 +668,14 @@ struct LinearProblem<'a> {
     data: &'a Data<'a>,
     a0: &'a [Real],
     free: &'a [usize],
+    /// The mechanisms whose amplitudes can differ from the model's (the
+    /// free ones and those `a0` moves), ascending: the other terms of the
+    /// predictions' sums over mechanisms are exact zeros, left out.
+    varying: Vec<usize>,
     rows: &'a [usize],
-    /// Huber weights of the rows (their residuals are scaled by √w).
-    weights: Vec<Real>,
+    /// Square roots of the rows' Huber weights (their residuals are scaled
+    /// by them).
+    root_weights: Vec<Real>,
 }
 
 /// Rounds of the reweighted fit: the first unweighted, then two with the
@@ -683,6 +692,63 @@ impl LinearProblem<'_> {
     }
 }
 
+/// The linearised predictions' coefficients at amplitudes `a` and offsets
+/// δ: the amplitudes' differences from the model's, a_m − a_m,model, of
+/// the mechanisms `moved` (the others' are zero), and the offsets' steps
+/// δ − δ₀. Row by row, [`Terms::value`] sums in the order
+/// `Evaluator::predict` and a sum over every mechanism would, so that
+/// leaving the zero terms out changes no result.
+struct Terms<'a> {
+    moved: &'a [usize],
+    da: Vec<Real>,
+    steps: Vec<Real>,
+}
+
+impl<'a> Terms<'a> {
+    fn new(
+        lin: &Linear,
+        ev: &Evaluator,
+        a: &[Real],
+        moved: &'a [usize],
+        offsets: &[Real],
+    ) -> Self {
+        Self {
+            moved,
+            da: (0..a.len()).map(|m| a[m] - ev.present[m]).collect(),
+            steps: offsets
+                .iter()
+                .zip(&lin.offsets)
+                .map(|(x, y)| x - y)
+                .collect(),
+        }
+    }
+
+    /// Contributions `c` of row `i` at the amplitudes: model + Σ_m
+    /// (a_m − a_m,model) c_m.
+    fn at(&self, c: &Contributions, i: usize) -> Real {
+        c.model[i]
+            + self
+                .moved
+                .iter()
+                .map(|&m| self.da[m] * c.columns[m][i])
+                .sum::<Real>()
+    }
+
+    /// Row `i`'s prediction; `derivative(k, ∂ŷᵢ/∂δ_k)` sees each offset's
+    /// derivative at the amplitudes.
+    fn value(&self, lin: &Linear, i: usize, derivative: &mut dyn FnMut(usize, Real)) -> Real {
+        let mut p = self.at(&lin.c, i);
+        for (k, d) in lin.dc.iter().enumerate() {
+            let di = self.at(d, i);
+            derivative(k, di);
+            if self.steps[k] != 0.0 {
+                p += di * self.steps[k];
+            }
+        }
+        p
+    }
+}
+
 impl digitus_fit::Problem for LinearProblem<'_> {
     fn n_parameters(&self) -> usize {
         self.free.len() + self.lin.offsets.len()
@@ -694,47 +760,42 @@ impl digitus_fit::Problem for LinearProblem<'_> {
         &self,
         p: &[Real],
         r: &mut [Real],
-        jacobian: Option<&mut Mat<Real>>,
+        mut jacobian: Option<&mut Mat<Real>>,
     ) -> Result<(), String> {
         let (a, off) = self.unpack(p);
-        let pred = self.lin.predict(self.data, &a, &off);
+        let terms = Terms::new(self.lin, self.data.evaluator, &a, &self.varying, &off);
+        let n_free = self.free.len();
         for (k, &i) in self.rows.iter().enumerate() {
-            r[k] = (pred[i] - self.data.y[i]) / self.data.sigma[i] * self.weights[k].sqrt();
+            let scale = self.root_weights[k];
+            let sigma = self.data.sigma[i];
+            let pred = match jacobian.as_deref_mut() {
+                None => terms.value(self.lin, i, &mut |_, _| {}),
+                Some(j) => {
+                    for (col, &m) in self.free.iter().enumerate() {
+                        let mut v = self.lin.c.columns[m][i];
+                        for (d, s) in self.lin.dc.iter().zip(&terms.steps) {
+                            v += d.columns[m][i] * s;
+                        }
+                        j[(k, col)] = v / sigma * scale;
+                    }
+                    terms.value(self.lin, i, &mut |o, dp| {
+                        j[(k, n_free + o)] = dp / sigma * scale;
+                    })
+                }
+            };
+            r[k] = (pred - self.data.y[i]) / sigma * scale;
         }
         let n = self.rows.len();
         for (k, o) in off.iter().enumerate() {
             r[n + k] = o / OFFSET_PRIOR_SD;
         }
         if let Some(j) = jacobian {
-            let ev = self.data.evaluator;
-            let steps: Vec<Real> = off
-                .iter()
-                .zip(&self.lin.offsets)
-                .map(|(x, y)| x - y)
-                .collect();
-            for (col, &m) in self.free.iter().enumerate() {
-                for (k, &i) in self.rows.iter().enumerate() {
-                    let mut v = self.lin.c.columns[m][i];
-                    for (d, s) in self.lin.dc.iter().zip(&steps) {
-                        v += d.columns[m][i] * s;
-                    }
-                    j[(k, col)] = v / self.data.sigma[i] * self.weights[k].sqrt();
-                }
-            }
-            for (o, d) in self.lin.dc.iter().enumerate() {
-                let dp = ev.predict(d, &a);
-                for (k, &i) in self.rows.iter().enumerate() {
-                    j[(k, self.free.len() + o)] =
-                        dp[i] / self.data.sigma[i] * self.weights[k].sqrt();
-                }
-            }
             // the prior's rows
-            let n = self.rows.len();
             for o in 0..self.lin.offsets.len() {
                 for col in 0..self.n_parameters() {
                     j[(n + o, col)] = 0.0;
                 }
-                j[(n + o, self.free.len() + o)] = 1.0 / OFFSET_PRIOR_SD;
+                j[(n + o, n_free + o)] = 1.0 / OFFSET_PRIOR_SD;
             }
         }
         Ok(())
