@@ -303,6 +303,7 @@ impl<'a> Data<'a> {
             given = Some(lin);
         }
         let max_offset = Options::default().max_offset;
+        let need = needed(self.evaluator, free, &a);
         let mut round = 0;
         let mut previous: Option<Linear> = None;
         loop {
@@ -313,18 +314,20 @@ impl<'a> Data<'a> {
             // (a chord method; its fixed point is the least-squares optimum
             // only as far as the derivatives are right)
             let lin = match (given.take(), previous.take()) {
-                (Some(l), _) => l,
+                (Some(mut l), _) => {
+                    l.complete(self, &need)?;
+                    l
+                }
                 (None, Some(p)) if distance(&p.derivatives_at, &offsets) < DERIVATIVES_VALID => {
                     let (c, lengths) = self.evaluator.evaluate(&self.design, &offsets)?;
                     Linear {
                         c,
                         lengths,
                         offsets: offsets.clone(),
-                        derivatives_at: p.derivatives_at,
-                        dc: p.dc,
+                        ..p
                     }
                 }
-                _ => Linear::at(self, &offsets)?,
+                _ => Linear::at(self, &offsets, &need)?,
             };
             let free_here: Vec<usize> = free
                 .iter()
@@ -498,6 +501,24 @@ struct Linear {
     /// path.
     lengths: MuscleLengths,
     dc: Vec<Contributions>,
+    /// The mechanisms whose columns `dc` holds (per mechanism of
+    /// [`MECHANISMS`]; the others are zeros): a fit needs the derivatives
+    /// of the model's mechanisms and of those it frees only, and each left
+    /// out saves its share of every offset's evaluation
+    /// ([`Linear::complete`] adds them when a later use needs them).
+    derivatives_of: Vec<bool>,
+    /// The contributions at `derivatives_at` when known (the differences'
+    /// base, for [`Linear::complete`]).
+    base: Option<Contributions>,
+}
+
+/// The mechanisms whose offset derivatives a fit of the amplitudes `free`
+/// from amplitudes `a` uses: the free ones, those `a` moves from the
+/// model's, and the model's own (its predictions).
+fn needed(ev: &Evaluator, free: &[usize], a: &[Real]) -> Vec<bool> {
+    (0..MECHANISMS.len())
+        .map(|m| free.contains(&m) || a[m] != ev.present[m] || ev.present[m] > 0.0)
+        .collect()
 }
 
 /// SD of the joint-angle offsets' prior [rad]: 5°, a goniometer's or
@@ -528,37 +549,92 @@ fn distance(a: &[Real], b: &[Real]) -> Real {
 const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
 
 impl Linear {
-    fn at(data: &Data, offsets: &[Real]) -> Result<Self, DiagnoseError> {
-        let ev = data.evaluator;
-        let (c, lengths) = ev.evaluate(&data.design, offsets)?;
-        let mut dc = Vec::with_capacity(offsets.len());
-        for k in 0..offsets.len() {
-            let mut plus = offsets.to_vec();
-            plus[k] += OFFSET_STEP;
-            let p = ev.contributions(&data.design, &plus)?;
-            let diff = |a: &[Real], b: &[Real]| -> Vec<Real> {
-                a.iter()
-                    .zip(b)
-                    .map(|(x, y)| (x - y) / OFFSET_STEP)
-                    .collect()
-            };
-            dc.push(Contributions {
-                model: diff(&p.model, &c.model),
-                columns: p
-                    .columns
-                    .iter()
-                    .zip(&c.columns)
-                    .map(|(x, y)| diff(x, y))
-                    .collect(),
-            });
-        }
-        Ok(Self {
+    /// The linearisation at `offsets` with the derivatives of the
+    /// mechanisms `need` keeps.
+    fn at(data: &Data, offsets: &[Real], need: &[bool]) -> Result<Self, DiagnoseError> {
+        let (c, lengths) = data.evaluator.evaluate(&data.design, offsets)?;
+        Self::around(data, offsets, c, lengths, need)
+    }
+
+    /// [`Self::at`] from the contributions `c` at `offsets` (with their
+    /// muscle geometry `lengths`).
+    fn around(
+        data: &Data,
+        offsets: &[Real],
+        c: Contributions,
+        lengths: MuscleLengths,
+        need: &[bool],
+    ) -> Result<Self, DiagnoseError> {
+        let mut lin = Self {
             offsets: offsets.to_vec(),
             derivatives_at: offsets.to_vec(),
+            base: Some(c.clone()),
             c,
             lengths,
-            dc,
-        })
+            dc: Vec::new(),
+            derivatives_of: vec![false; MECHANISMS.len()],
+        };
+        lin.complete(data, need)?;
+        Ok(lin)
+    }
+
+    /// Add the derivatives of the mechanisms `need` keeps that `dc` does
+    /// not hold yet, at `derivatives_at` (evaluating only those
+    /// mechanisms). The first call takes the model's own mechanisms too
+    /// (the derivatives of its predictions).
+    fn complete(&mut self, data: &Data, need: &[bool]) -> Result<(), DiagnoseError> {
+        let ev = data.evaluator;
+        let first = self.dc.is_empty();
+        let missing: Vec<bool> = (0..MECHANISMS.len())
+            .map(|m| {
+                !self.derivatives_of[m]
+                    && (need.get(m).copied().unwrap_or(false) || (first && ev.present[m] > 0.0))
+            })
+            .collect();
+        if !missing.iter().any(|&m| m) || self.derivatives_at.is_empty() {
+            return Ok(());
+        }
+        let base = match self.base.take() {
+            Some(b) => b,
+            None => {
+                ev.evaluate_only(&data.design, &self.derivatives_at, &missing)?
+                    .0
+            }
+        };
+        let diff = |a: &[Real], b: &[Real]| -> Vec<Real> {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y) / OFFSET_STEP)
+                .collect()
+        };
+        for k in 0..self.derivatives_at.len() {
+            let mut plus = self.derivatives_at.clone();
+            plus[k] += OFFSET_STEP;
+            let (p, _) = ev.evaluate_only(&data.design, &plus, &missing)?;
+            if first {
+                self.dc.push(Contributions {
+                    model: diff(&p.model, &base.model),
+                    columns: (0..MECHANISMS.len())
+                        .map(|m| {
+                            if missing[m] {
+                                diff(&p.columns[m], &base.columns[m])
+                            } else {
+                                vec![0.0; p.model.len()]
+                            }
+                        })
+                        .collect(),
+                });
+            } else if let Some(d) = self.dc.get_mut(k) {
+                for m in (0..MECHANISMS.len()).filter(|&m| missing[m]) {
+                    d.columns[m] = diff(&p.columns[m], &base.columns[m]);
+                }
+            }
+        }
+        for (held, m) in self.derivatives_of.iter_mut().zip(&missing) {
+            *held |= *m;
+        }
+        self.base = Some(base);
+        Ok(())
     }
 
     /// The same linearisation for other data of the same design at other
@@ -575,6 +651,9 @@ impl Linear {
                 .reshape(&data.design, &self.c, &self.lengths)?,
             lengths: self.lengths.clone(),
             dc: self.dc.clone(),
+            derivatives_of: self.derivatives_of.clone(),
+            // at other slack lengths: evaluated again if needed
+            base: None,
         })
     }
 
@@ -607,6 +686,12 @@ impl Linear {
             .filter(|&m| free.contains(&m) || a0[m] != ev.present[m])
             .collect();
         varying.sort();
+        if let Some(&m) = varying.iter().find(|&&m| !self.derivatives_of[m]) {
+            return Err(DiagnoseError::Fit(format!(
+                "the linearisation lacks the offset derivatives of {}",
+                MECHANISMS[m]
+            )));
+        }
         let mut problem = LinearProblem {
             lin: self,
             data,
@@ -705,13 +790,7 @@ struct Terms<'a> {
 }
 
 impl<'a> Terms<'a> {
-    fn new(
-        lin: &Linear,
-        ev: &Evaluator,
-        a: &[Real],
-        moved: &'a [usize],
-        offsets: &[Real],
-    ) -> Self {
+    fn new(lin: &Linear, ev: &Evaluator, a: &[Real], moved: &'a [usize], offsets: &[Real]) -> Self {
         Self {
             moved,
             da: (0..a.len()).map(|m| a[m] - ev.present[m]).collect(),
@@ -816,12 +895,15 @@ pub fn diagnose(
 /// Diagnose prepared data.
 pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, DiagnoseError> {
     let ev = data.evaluator;
-    let c0 = ev.contributions(
-        &data.design,
-        &vec![0.0; data.design.offset_coordinates.len()],
-    )?;
+    // the baseline fit starts from the model as it is, linearised at zero
+    // offsets: its contributions there also tell which parameters are free
+    let zeros = vec![0.0; data.design.offset_coordinates.len()];
+    let (c0, lengths0) = ev.evaluate(&data.design, &zeros)?;
     let free = data.base_free(&c0);
-    let (baseline, lin) = data.fitted_with_shape_linear(&free, options.folds, None)?;
+    let need = needed(ev, &free, &ev.present);
+    let lin0 = Linear::around(data, &zeros, c0, lengths0, &need)?;
+    let (baseline, mut lin) =
+        data.fitted_with_shape_linear(&free, options.folds, Some((&ev.present, lin0)))?;
     // the screening at the fitted shape
     let shaped;
     let data = if baseline.slack != data.design.slack {
@@ -831,6 +913,8 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         data
     };
     let n = data.y.len();
+    // the screening uses every mechanism's offset derivatives
+    lin.complete(data, &[true; MECHANISMS.len()])?;
     // the noise model from the fullest model's residuals (standardised)
     let mut full = free.clone();
     for m in data.all_available() {
@@ -1023,7 +1107,14 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
     // nearer each refit's optimum than the baseline's
     let confirming = out.iter().take(options.confirm).any(|c| !c.undetectable);
     let full_lin = if confirming {
-        Some(Linear::at(data, &of)?)
+        // with the derivatives of every mechanism a refit frees
+        let mut need = needed(ev, &free, &baseline.amplitudes);
+        for c in out.iter().take(options.confirm).filter(|c| !c.undetectable) {
+            if let Some(m) = column(&c.mechanism) {
+                need[m] = true;
+            }
+        }
+        Some(Linear::at(data, &of, &need)?)
     } else {
         None
     };
@@ -1211,7 +1302,11 @@ fn family(
     if name == "muscle_passive" {
         let h = 1e-3;
         let shifted = data.with_slack(data.design.slack * (1.0 + h))?;
-        let c = data.evaluator.contributions(&shifted.design, offsets)?;
+        // only this column is needed
+        let only: Vec<bool> = (0..MECHANISMS.len()).map(|k| k == m).collect();
+        let (c, _) = data
+            .evaluator
+            .evaluate_only(&shifted.design, offsets, &only)?;
         let d: Vec<Real> = c.columns[m]
             .iter()
             .zip(col)

@@ -515,6 +515,22 @@ impl Evaluator {
         design: &Design,
         offsets: &[Real],
     ) -> Result<(Contributions, MuscleLengths), PredictError> {
+        self.evaluate_only(design, offsets, &[true; MECHANISMS.len()])
+    }
+
+    /// [`Self::evaluate`] of the mechanisms `only` keeps (per mechanism of
+    /// [`MECHANISMS`]): the others' columns are zeros and cost nothing
+    /// (the moment arms of the model as it is are always computed). The
+    /// model's own predictions are right when `only` keeps the mechanisms
+    /// it has. For derivatives a fit needs only some columns of.
+    pub fn evaluate_only(
+        &self,
+        design: &Design,
+        offsets: &[Real],
+        only: &[bool],
+    ) -> Result<(Contributions, MuscleLengths), PredictError> {
+        let keep = |m: usize| only.get(m).copied().unwrap_or(false);
+        let only: [bool; MECHANISMS.len()] = std::array::from_fn(keep);
         let per_shape: Vec<Result<ShapeValues, String>> = design
             .shapes
             .par_iter()
@@ -525,7 +541,7 @@ impl Evaluator {
                         q[*c] += d;
                     }
                 }
-                self.at(design, shape, &q)
+                self.at(design, shape, &q, &only)
             })
             .collect();
         let mut values: Vec<ShapeValues> = per_shape
@@ -563,9 +579,15 @@ impl Evaluator {
             .iter()
             .zip(&lengths.per_shape)
             .map(|(shape, geometry)| {
-                (!shape.torque_postures.is_empty())
-                    .then(|| self.passive_muscle_torque(design, geometry, n_c))
-                    .transpose()
+                if shape.torque_postures.is_empty() {
+                    return Ok(None);
+                }
+                if geometry.len() != design.passive_units.len() {
+                    return Err(
+                        "the evaluation to reshape left out the passive muscle forces".to_string(),
+                    );
+                }
+                self.passive_muscle_torque(design, geometry, n_c).map(Some)
             })
             .collect::<Result<_, _>>()
             .map_err(PredictError::Model)?;
@@ -648,8 +670,16 @@ impl Evaluator {
         Ok(tau)
     }
 
-    /// The values at one shape, its angles shifted to `q`.
-    fn at(&self, design: &Design, shape: &Shape, q: &[Real]) -> Result<ShapeValues, String> {
+    /// The values at one shape, its angles shifted to `q`, of the
+    /// mechanisms `only` keeps.
+    fn at(
+        &self,
+        design: &Design,
+        shape: &Shape,
+        q: &[Real],
+        only: &[bool; MECHANISMS.len()],
+    ) -> Result<ShapeValues, String> {
+        let on = |name: &str| only[column_of(name)];
         let sk = &self.model.skeleton;
         let poses = sk.poses(q).map_err(|e| e.to_string())?;
         let zeros = vec![0.0; sk.n_coordinates()];
@@ -661,18 +691,22 @@ impl Evaluator {
             arms: Vec::new(),
         };
         if !shape.torque_postures.is_empty() {
-            for &p in &shape.torque_postures {
+            for &p in shape.torque_postures.iter().filter(|_| on("gravity")) {
                 let g = self.gravity(design.postures[p].1);
                 let b = sk
                     .bias_forces(&poses, &zeros, &g)
                     .map_err(|e| e.to_string())?;
                 out.gravity.push((p, b.iter().map(|x| -x).collect()));
             }
-            if let Some(cm) = &self.intrinsic {
+            if let Some(cm) = self.intrinsic.as_ref().filter(|_| on("intrinsic_passive")) {
                 out.torque[column_of("intrinsic_passive")] =
                     Some(cm.passive_forces(q, &zeros).map_err(|e| e.to_string())?);
             }
-            if let Some(cm) = &design.muscle_passive {
+            if let Some(cm) = design
+                .muscle_passive
+                .as_ref()
+                .filter(|_| on("muscle_passive"))
+            {
                 for (m, _) in &design.passive_units {
                     let name = &cm.muscles[*m].name;
                     let g = cm
@@ -683,7 +717,7 @@ impl Evaluator {
                 out.torque[column_of("muscle_passive")] =
                     Some(self.passive_muscle_torque(design, &out.passive, zeros.len())?);
             }
-            if !self.skin.is_empty() {
+            if !self.skin.is_empty() && on("skin_ligaments") {
                 let mut t = zeros.clone();
                 for [a, b] in &self.skin {
                     // radial angles φ = sign q; spread s = φ_a − φ_b
@@ -712,9 +746,12 @@ impl Evaluator {
                 wrap_switched: self
                     .wrap_switched
                     .as_ref()
+                    .filter(|_| on("wrapping"))
                     .map(|cm| geo(cm, false))
                     .transpose()?,
-                held: held.then(|| geo(&self.model, true)).transpose()?,
+                held: (held && on("lumbrical_origin"))
+                    .then(|| geo(&self.model, true))
+                    .transpose()?,
             });
         }
         Ok(out)
