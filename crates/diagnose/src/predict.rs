@@ -18,7 +18,7 @@
 use crate::measure::{Kind, MeasurementSet};
 use crate::mechanisms::SKIN_STIFFNESS;
 use digitus_math::Real;
-use digitus_model::{CompiledModel, Model};
+use digitus_model::{CompiledModel, Model, MuscleGeometry};
 use digitus_model::{ForearmOrientation, Gravity, MechanismKind, MusclePassive};
 use digitus_muscle::HillMuscle;
 use rayon::prelude::*;
@@ -459,6 +459,14 @@ impl Evaluator {
                 p.muscles.clone_from(&crossing);
             }
         }
+        // without the other muscles, so that one pass over its muscles
+        // (CompiledModel::muscles_geometry) evaluates these and no other,
+        // a host's path once for itself and the muscles on its tendon
+        if let Some(restricted) = restricted(&variant, &crossing)
+            && let Ok(cm) = restricted.compile()
+        {
+            return Ok(Some(cm));
+        }
         variant
             .compile()
             .map(Some)
@@ -707,11 +715,17 @@ impl Evaluator {
                 .as_ref()
                 .filter(|_| on("muscle_passive"))
             {
+                let mut all: Vec<Option<MuscleGeometry>> = cm
+                    .muscles_geometry(&poses)
+                    .map_err(|e| format!("the passive muscles' paths: {e}"))?
+                    .into_iter()
+                    .map(Some)
+                    .collect();
                 for (m, _) in &design.passive_units {
-                    let name = &cm.muscles[*m].name;
-                    let g = cm
-                        .muscle_geometry(&poses, *m)
-                        .map_err(|e| format!("muscle '{name}': {e}"))?;
+                    let g = all
+                        .get_mut(*m)
+                        .and_then(Option::take)
+                        .ok_or_else(|| format!("muscle '{}': no path", cm.muscles[*m].name))?;
                     out.passive.push((g.length, g.moment_arms));
                 }
                 out.torque[column_of("muscle_passive")] =
@@ -796,6 +810,39 @@ struct ShapeValues {
 #[derive(Clone, Debug, Default)]
 pub struct MuscleLengths {
     per_shape: Vec<Vec<(Real, Vec<Real>)>>,
+}
+
+/// `variant` without the muscles other than `keep` and the hosts on whose
+/// tendons they originate (`None` if a wrapping switch lists only
+/// muscles left out: without them its list would mean every muscle).
+fn restricted(variant: &Model, keep: &[String]) -> Option<Model> {
+    let mut keep = keep.to_vec();
+    loop {
+        let hosts: Vec<String> = variant
+            .muscles
+            .iter()
+            .filter(|m| keep.contains(&m.name))
+            .filter_map(|m| m.origin_on.as_ref().map(|o| o.muscle.clone()))
+            .filter(|h| !keep.contains(h))
+            .collect();
+        if hosts.is_empty() {
+            break;
+        }
+        keep.extend(hosts);
+    }
+    let mut out = variant.clone();
+    out.muscles.retain(|m| keep.contains(&m.name));
+    for x in &mut out.mechanisms {
+        if let MechanismKind::Wrapping(w) = &mut x.kind
+            && !w.muscles.is_empty()
+        {
+            w.muscles.retain(|n| keep.contains(n));
+            if w.muscles.is_empty() {
+                return None;
+            }
+        }
+    }
+    Some(out)
 }
 
 /// The distinct joint-angle states of `postures` (equal angles and listed
