@@ -839,43 +839,50 @@ impl digitus_fit::Problem for LinearProblem<'_> {
         &self,
         p: &[Real],
         r: &mut [Real],
-        mut jacobian: Option<&mut Mat<Real>>,
+        jacobian: Option<&mut Mat<Real>>,
     ) -> Result<(), String> {
         let (a, off) = self.unpack(p);
-        let terms = Terms::new(self.lin, self.data.evaluator, &a, &self.varying, &off);
-        let n_free = self.free.len();
-        for (k, &i) in self.rows.iter().enumerate() {
-            let scale = self.root_weights[k];
-            let sigma = self.data.sigma[i];
-            let pred = match jacobian.as_deref_mut() {
-                None => terms.value(self.lin, i, &mut |_, _| {}),
-                Some(j) => {
-                    for (col, &m) in self.free.iter().enumerate() {
-                        let mut v = self.lin.c.columns[m][i];
-                        for (d, s) in self.lin.dc.iter().zip(&terms.steps) {
-                            v += d.columns[m][i] * s;
-                        }
-                        j[(k, col)] = v / sigma * scale;
-                    }
-                    terms.value(self.lin, i, &mut |o, dp| {
-                        j[(k, n_free + o)] = dp / sigma * scale;
-                    })
-                }
-            };
-            r[k] = (pred - self.data.y[i]) / sigma * scale;
-        }
+        let lin = self.lin;
+        let terms = Terms::new(lin, self.data.evaluator, &a, &self.varying, &off);
+        let (y, sigma) = (&self.data.y, &self.data.sigma);
         let n = self.rows.len();
+        // the offsets' derivatives at the amplitudes, per row (the
+        // Jacobian's offset columns)
+        let mut derivatives = vec![vec![0.0; n]; if jacobian.is_some() { off.len() } else { 0 }];
+        for (k, &i) in self.rows.iter().enumerate() {
+            let pred = terms.value(lin, i, &mut |o, dp| {
+                if let Some(col) = derivatives.get_mut(o) {
+                    col[k] = dp;
+                }
+            });
+            r[k] = (pred - y[i]) / sigma[i] * self.root_weights[k];
+        }
         for (k, o) in off.iter().enumerate() {
             r[n + k] = o / OFFSET_PRIOR_SD;
         }
-        if let Some(j) = jacobian {
-            // the prior's rows
-            for o in 0..self.lin.offsets.len() {
-                for col in 0..self.n_parameters() {
-                    j[(n + o, col)] = 0.0;
+        let Some(j) = jacobian else {
+            return Ok(());
+        };
+        let n_free = self.free.len();
+        for (col, &m) in self.free.iter().enumerate() {
+            let out = j.col_as_slice_mut(col);
+            for (k, &i) in self.rows.iter().enumerate() {
+                let mut v = lin.c.columns[m][i];
+                for (d, s) in lin.dc.iter().zip(&terms.steps) {
+                    v += d.columns[m][i] * s;
                 }
-                j[(n + o, n_free + o)] = 1.0 / OFFSET_PRIOR_SD;
+                out[k] = v / sigma[i] * self.root_weights[k];
             }
+            out[n..].fill(0.0);
+        }
+        for (o, dp) in derivatives.iter().enumerate() {
+            let out = j.col_as_slice_mut(n_free + o);
+            for (k, &i) in self.rows.iter().enumerate() {
+                out[k] = dp[k] / sigma[i] * self.root_weights[k];
+            }
+            // the prior's rows
+            out[n..].fill(0.0);
+            out[n + o] = 1.0 / OFFSET_PRIOR_SD;
         }
         Ok(())
     }

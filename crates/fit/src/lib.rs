@@ -190,19 +190,22 @@ pub fn levenberg_marquardt(
     let mut j_trial = Mat::<Real>::zeros(m, n);
     let mut stop = Stop::Iterations;
     let mut iterations = 1;
+    // J δ row by row (a buffer kept across steps)
+    let mut j_step = vec![0.0; m];
     'outer: while iterations <= options.max_iterations {
-        if !(0..m).all(|i| (0..n).all(|k| j[(i, k)].is_finite())) {
+        if !(0..n).all(|k| j.col_as_slice(k).iter().all(|x| x.is_finite())) {
             return Err(FitError::NonFinite(p.clone()));
         }
         // scaling D (column norms, kept from shrinking) and gradient Jᵀr
         let mut d = vec![0.0; n];
         let mut grad = vec![0.0; n];
         for k in 0..n {
-            let mut s = 0.0;
-            for i in 0..m {
-                s += j[(i, k)] * j[(i, k)];
-                grad[k] += j[(i, k)] * r[i];
+            let (mut s, mut g) = (0.0, 0.0);
+            for (x, ri) in j.col_as_slice(k).iter().zip(&r) {
+                s += x * x;
+                g += x * ri;
             }
+            grad[k] = g;
             d[k] = s.sqrt().max(Real::MIN_POSITIVE);
         }
         // active set: a parameter on a bound whose descent direction
@@ -228,11 +231,11 @@ pub fn levenberg_marquardt(
             let nf = free.len();
             let mut a = Mat::<Real>::zeros(m + nf, nf);
             let mut rhs = Mat::<Real>::zeros(m + nf, 1);
-            for i in 0..m {
-                for (c, &k) in free.iter().enumerate() {
-                    a[(i, c)] = j[(i, k)];
-                }
-                rhs[(i, 0)] = -r[i];
+            for (c, &k) in free.iter().enumerate() {
+                a.col_as_slice_mut(c)[..m].copy_from_slice(j.col_as_slice(k));
+            }
+            for (x, ri) in rhs.col_as_slice_mut(0).iter_mut().zip(&r) {
+                *x = -ri;
             }
             for (c, &k) in free.iter().enumerate() {
                 a[(m + c, c)] = lambda.sqrt() * d[k];
@@ -245,11 +248,16 @@ pub fn levenberg_marquardt(
             clamp(&mut trial);
             let step: Vec<Real> = (0..n).map(|k| trial[k] - p[k]).collect();
             // predicted decrease of ‖r‖²: −2 gᵀδ − ‖Jδ‖²
-            let mut jd2 = 0.0;
-            for i in 0..m {
-                let v: Real = (0..n).map(|k| j[(i, k)] * step[k]).sum();
-                jd2 += v * v;
+            // (column by column, each row's sum in the order of k)
+            for (v, x) in j_step.iter_mut().zip(j.col_as_slice(0)) {
+                *v = x * step[0];
             }
+            for k in 1..n {
+                for (v, x) in j_step.iter_mut().zip(j.col_as_slice(k)) {
+                    *v += x * step[k];
+                }
+            }
+            let jd2 = j_step.iter().fold(0.0, |s, v| s + v * v);
             let predicted = -2.0 * (0..n).map(|k| grad[k] * step[k]).sum::<Real>() - jd2;
             let small_step = (0..n).all(|k| {
                 step[k].abs() <= options.step_tolerance * (p[k].abs() + options.step_tolerance)
