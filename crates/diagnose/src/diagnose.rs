@@ -591,13 +591,32 @@ impl Linear {
                     && (need.get(m).copied().unwrap_or(false) || (first && ev.present[m] > 0.0))
             })
             .collect();
-        if !missing.iter().any(|&m| m) || self.derivatives_at.is_empty() {
+        if !missing.iter().any(|&m| m) {
             return Ok(());
         }
+        // (no offsets: no derivatives to take)
+        if !self.derivatives_at.is_empty() {
+            self.differences(data, &missing, first)?;
+        }
+        for (held, m) in self.derivatives_of.iter_mut().zip(&missing) {
+            *held |= *m;
+        }
+        Ok(())
+    }
+
+    /// The forward differences of the mechanisms `missing` keeps, into
+    /// `dc` (new entries on the `first` call).
+    fn differences(
+        &mut self,
+        data: &Data,
+        missing: &[bool],
+        first: bool,
+    ) -> Result<(), DiagnoseError> {
+        let ev = data.evaluator;
         let base = match self.base.take() {
             Some(b) => b,
             None => {
-                ev.evaluate_only(&data.design, &self.derivatives_at, &missing)?
+                ev.evaluate_only(&data.design, &self.derivatives_at, missing)?
                     .0
             }
         };
@@ -610,7 +629,7 @@ impl Linear {
         for k in 0..self.derivatives_at.len() {
             let mut plus = self.derivatives_at.clone();
             plus[k] += OFFSET_STEP;
-            let (p, _) = ev.evaluate_only(&data.design, &plus, &missing)?;
+            let (p, _) = ev.evaluate_only(&data.design, &plus, missing)?;
             if first {
                 self.dc.push(Contributions {
                     model: diff(&p.model, &base.model),
@@ -629,9 +648,6 @@ impl Linear {
                     d.columns[m] = diff(&p.columns[m], &base.columns[m]);
                 }
             }
-        }
-        for (held, m) in self.derivatives_of.iter_mut().zip(&missing) {
-            *held |= *m;
         }
         self.base = Some(base);
         Ok(())

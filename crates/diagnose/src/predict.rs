@@ -91,7 +91,7 @@ pub struct Design {
     /// cross a coordinate whose torque is observed, compiled once with the
     /// model's tendon slack lengths: its paths give their geometry, which
     /// does not depend on the slack lengths (shared, not copied, by the
-    /// designs of other shapes).
+    /// design's copies at other slack lengths).
     muscle_passive: Option<Arc<CompiledModel>>,
     /// Those muscles' Hill units with the tendon slack lengths scaled by
     /// `slack`: (muscle index, unit), in the model's order.
@@ -890,4 +890,59 @@ struct Arms {
     model: Vec<Real>,
     wrap_switched: Option<Vec<Real>>,
     held: Option<Vec<Real>>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{Experiment, Noise, Spec, synthesize};
+
+    /// The cached quantities give what a full evaluation gives: each
+    /// mechanism evaluated alone, and the passive muscle forces at another
+    /// slack length from the kept geometry.
+    #[test]
+    fn partial_and_reshaped_evaluations_match_full_ones() {
+        let model = digitus_model::hand::default_hand();
+        let spec = Spec {
+            experiment: Experiment::grid(
+                &["pronated", "supinated"],
+                &[-40.0, 30.0],
+                &["mcp2_flex"],
+            ),
+            hidden: Some("muscle_passive".into()),
+            amplitude: Some(1.0),
+            noise: Noise::default(),
+            nuisance: false,
+            seed: 1,
+        };
+        let (set, _) = synthesize(&model, &spec).unwrap_or_else(|e| panic!("{e}"));
+        let ev = Evaluator::new(&model).unwrap_or_else(|e| panic!("{e}"));
+        let mut design = ev.design(&set).unwrap_or_else(|e| panic!("{e}"));
+        // the two orientations share their joint-angle states
+        assert_eq!(design.shapes.len() * 2, design.postures.len());
+        let offsets = vec![0.02; design.offset_coordinates.len()];
+        let (full, lengths) = ev
+            .evaluate(&design, &offsets)
+            .unwrap_or_else(|e| panic!("{e}"));
+        for m in 0..MECHANISMS.len() {
+            let only: Vec<bool> = (0..MECHANISMS.len()).map(|k| k == m).collect();
+            let (alone, _) = ev
+                .evaluate_only(&design, &offsets, &only)
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(alone.columns[m], full.columns[m], "{}", MECHANISMS[m]);
+        }
+        let passive = column_of("muscle_passive");
+        assert!(full.columns[passive].iter().any(|v| *v != 0.0));
+        ev.set_slack(&mut design, 1.03)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let fresh = ev
+            .contributions(&design, &offsets)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let reshaped = ev
+            .reshape(&design, &full, &lengths)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(reshaped.columns, fresh.columns);
+        assert_eq!(reshaped.model, fresh.model);
+        assert_ne!(fresh.columns[passive], full.columns[passive]);
+    }
 }
