@@ -530,7 +530,8 @@ impl Evaluator {
     /// [`MECHANISMS`]): the others' columns are zeros and cost nothing
     /// (the moment arms of the model as it is are always computed). The
     /// model's own predictions are right when `only` keeps the mechanisms
-    /// it has. For derivatives a fit needs only some columns of.
+    /// it has. For the offsets' derivatives, of which a fit needs only the
+    /// columns of the model's mechanisms and of those it frees.
     pub fn evaluate_only(
         &self,
         design: &Design,
