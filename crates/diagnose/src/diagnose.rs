@@ -26,7 +26,9 @@
 
 use crate::measure::MeasurementSet;
 use crate::mechanisms::{self, Mechanism};
-use crate::predict::{Contributions, Design, Evaluator, MECHANISMS, PredictError, column};
+use crate::predict::{
+    Contributions, Design, Evaluator, MECHANISMS, MuscleLengths, PredictError, column,
+};
 use crate::score;
 use digitus_math::Real;
 use digitus_model::Model;
@@ -301,6 +303,7 @@ impl<'a> Data<'a> {
             given = Some(lin);
         }
         let max_offset = Options::default().max_offset;
+        let need = needed(self.evaluator, free, &a);
         let mut round = 0;
         let mut previous: Option<Linear> = None;
         loop {
@@ -311,16 +314,20 @@ impl<'a> Data<'a> {
             // (a chord method; its fixed point is the least-squares optimum
             // only as far as the derivatives are right)
             let lin = match (given.take(), previous.take()) {
-                (Some(l), _) => l,
+                (Some(mut l), _) => {
+                    l.complete(self, &need)?;
+                    l
+                }
                 (None, Some(p)) if distance(&p.derivatives_at, &offsets) < DERIVATIVES_VALID => {
+                    let (c, lengths) = self.evaluator.evaluate(&self.design, &offsets)?;
                     Linear {
-                        c: self.evaluator.contributions(&self.design, &offsets)?,
+                        c,
+                        lengths,
                         offsets: offsets.clone(),
-                        derivatives_at: p.derivatives_at,
-                        dc: p.dc,
+                        ..p
                     }
                 }
-                _ => Linear::at(self, &offsets)?,
+                _ => Linear::at(self, &offsets, &need)?,
             };
             let free_here: Vec<usize> = free
                 .iter()
@@ -488,7 +495,30 @@ struct Linear {
     /// Where the derivatives `dc` were taken.
     derivatives_at: Vec<Real>,
     c: Contributions,
+    /// The passive muscles' lengths and moment arms behind `c`, kept so
+    /// that the same linearisation at another slack length
+    /// ([`Linear::for_data`], the slack search's every step) evaluates no
+    /// path.
+    lengths: MuscleLengths,
     dc: Vec<Contributions>,
+    /// The mechanisms whose columns `dc` holds (per mechanism of
+    /// [`MECHANISMS`]; the others are zeros): a fit needs the derivatives
+    /// of the model's mechanisms and of those it frees only, and each left
+    /// out saves its share of every offset's evaluation
+    /// ([`Linear::complete`] adds them when a later use needs them).
+    derivatives_of: Vec<bool>,
+    /// The contributions at `derivatives_at` when known (the differences'
+    /// base, for [`Linear::complete`]).
+    base: Option<Contributions>,
+}
+
+/// The mechanisms whose offset derivatives a fit of the amplitudes `free`
+/// from amplitudes `a` uses: the free ones, those `a` moves from the
+/// model's, and the model's own (its predictions).
+fn needed(ev: &Evaluator, free: &[usize], a: &[Real]) -> Vec<bool> {
+    (0..MECHANISMS.len())
+        .map(|m| free.contains(&m) || a[m] != ev.present[m] || ev.present[m] > 0.0)
+        .collect()
 }
 
 /// SD of the joint-angle offsets' prior [rad]: 5°, a goniometer's or
@@ -519,63 +549,138 @@ fn distance(a: &[Real], b: &[Real]) -> Real {
 const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
 
 impl Linear {
-    fn at(data: &Data, offsets: &[Real]) -> Result<Self, DiagnoseError> {
-        let ev = data.evaluator;
-        let c = ev.contributions(&data.design, offsets)?;
-        let mut dc = Vec::with_capacity(offsets.len());
-        for k in 0..offsets.len() {
-            let mut plus = offsets.to_vec();
-            plus[k] += OFFSET_STEP;
-            let p = ev.contributions(&data.design, &plus)?;
-            let diff = |a: &[Real], b: &[Real]| -> Vec<Real> {
-                a.iter()
-                    .zip(b)
-                    .map(|(x, y)| (x - y) / OFFSET_STEP)
-                    .collect()
-            };
-            dc.push(Contributions {
-                model: diff(&p.model, &c.model),
-                columns: p
-                    .columns
-                    .iter()
-                    .zip(&c.columns)
-                    .map(|(x, y)| diff(x, y))
-                    .collect(),
-            });
-        }
-        Ok(Self {
-            offsets: offsets.to_vec(),
-            derivatives_at: offsets.to_vec(),
-            c,
-            dc,
-        })
+    /// The linearisation at `offsets` with the derivatives of the
+    /// mechanisms `need` keeps.
+    fn at(data: &Data, offsets: &[Real], need: &[bool]) -> Result<Self, DiagnoseError> {
+        let (c, lengths) = data.evaluator.evaluate(&data.design, offsets)?;
+        Self::around(data, offsets, c, lengths, need)
     }
 
-    /// The same linearisation for other data of the same design (another
-    /// shape of a mechanism): their contributions at the same offsets, the
+    /// [`Self::at`] from the contributions `c` at `offsets` (with their
+    /// muscle geometry `lengths`).
+    fn around(
+        data: &Data,
+        offsets: &[Real],
+        c: Contributions,
+        lengths: MuscleLengths,
+        need: &[bool],
+    ) -> Result<Self, DiagnoseError> {
+        let mut lin = Self {
+            offsets: offsets.to_vec(),
+            derivatives_at: offsets.to_vec(),
+            base: Some(c.clone()),
+            c,
+            lengths,
+            dc: Vec::new(),
+            derivatives_of: vec![false; MECHANISMS.len()],
+        };
+        lin.complete(data, need)?;
+        Ok(lin)
+    }
+
+    /// Add the derivatives of the mechanisms `need` keeps that `dc` does
+    /// not hold yet, at `derivatives_at` (evaluating only those
+    /// mechanisms). The first call takes the model's own mechanisms too
+    /// (the derivatives of its predictions).
+    fn complete(&mut self, data: &Data, need: &[bool]) -> Result<(), DiagnoseError> {
+        let ev = data.evaluator;
+        let first = self.dc.is_empty();
+        let missing: Vec<bool> = (0..MECHANISMS.len())
+            .map(|m| {
+                !self.derivatives_of[m]
+                    && (need.get(m).copied().unwrap_or(false) || (first && ev.present[m] > 0.0))
+            })
+            .collect();
+        if !missing.iter().any(|&m| m) {
+            return Ok(());
+        }
+        // (no offsets: no derivatives to take)
+        if !self.derivatives_at.is_empty() {
+            self.differences(data, &missing, first)?;
+        }
+        for (held, m) in self.derivatives_of.iter_mut().zip(&missing) {
+            *held |= *m;
+        }
+        Ok(())
+    }
+
+    /// The forward differences of the mechanisms `missing` keeps, into
+    /// `dc` (new entries on the `first` call).
+    fn differences(
+        &mut self,
+        data: &Data,
+        missing: &[bool],
+        first: bool,
+    ) -> Result<(), DiagnoseError> {
+        let ev = data.evaluator;
+        let base = match self.base.take() {
+            Some(b) => b,
+            None => {
+                ev.evaluate_only(&data.design, &self.derivatives_at, missing)?
+                    .0
+            }
+        };
+        let diff = |a: &[Real], b: &[Real]| -> Vec<Real> {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y) / OFFSET_STEP)
+                .collect()
+        };
+        for k in 0..self.derivatives_at.len() {
+            let mut plus = self.derivatives_at.clone();
+            plus[k] += OFFSET_STEP;
+            let (p, _) = ev.evaluate_only(&data.design, &plus, missing)?;
+            if first {
+                self.dc.push(Contributions {
+                    model: diff(&p.model, &base.model),
+                    columns: (0..MECHANISMS.len())
+                        .map(|m| {
+                            if missing[m] {
+                                diff(&p.columns[m], &base.columns[m])
+                            } else {
+                                vec![0.0; p.model.len()]
+                            }
+                        })
+                        .collect(),
+                });
+            } else if let Some(d) = self.dc.get_mut(k) {
+                for m in (0..MECHANISMS.len()).filter(|&m| missing[m]) {
+                    d.columns[m] = diff(&p.columns[m], &base.columns[m]);
+                }
+            }
+        }
+        self.base = Some(base);
+        Ok(())
+    }
+
+    /// The same linearisation for other data of the same design at other
+    /// tendon slack lengths ([`Data::with_slack`]): their contributions at
+    /// the same offsets (the passive muscle forces recomputed from the
+    /// kept geometry, which the slack lengths do not change), the
     /// derivatives kept.
     fn for_data(&self, data: &Data) -> Result<Self, DiagnoseError> {
         Ok(Self {
             offsets: self.offsets.clone(),
             derivatives_at: self.derivatives_at.clone(),
-            c: data.evaluator.contributions(&data.design, &self.offsets)?,
+            c: data
+                .evaluator
+                .reshape(&data.design, &self.c, &self.lengths)?,
+            lengths: self.lengths.clone(),
             dc: self.dc.clone(),
+            derivatives_of: self.derivatives_of.clone(),
+            // at other slack lengths: evaluated again if needed
+            base: None,
         })
     }
 
     /// ŷ(a, δ) ≈ ŷ(a, δ₀) + Σ_k ∂ŷ/∂δ_k (δ_k − δ₀,k).
     fn predict(&self, data: &Data, a: &[Real], offsets: &[Real]) -> Vec<Real> {
         let ev = data.evaluator;
-        let mut p = ev.predict(&self.c, a);
-        for (k, d) in self.dc.iter().enumerate() {
-            let step = offsets[k] - self.offsets[k];
-            if step != 0.0 {
-                for (pi, di) in p.iter_mut().zip(ev.predict(d, a)) {
-                    *pi += di * step;
-                }
-            }
-        }
-        p
+        let moved: Vec<usize> = (0..a.len()).filter(|&m| a[m] != ev.present[m]).collect();
+        let terms = Terms::new(self, ev, a, &moved, offsets);
+        (0..data.y.len())
+            .map(|i| terms.value(self, i, &mut |_, _| {}))
+            .collect()
     }
 
     /// Bounded least squares of the linearised model over the amplitudes
@@ -592,13 +697,25 @@ impl Linear {
             .filter(|&i| mask.is_none_or(|m| m[i]))
             .collect();
         let n_off = self.offsets.len();
+        let ev = data.evaluator;
+        let mut varying: Vec<usize> = (0..a0.len())
+            .filter(|&m| free.contains(&m) || a0[m] != ev.present[m])
+            .collect();
+        varying.sort();
+        if let Some(&m) = varying.iter().find(|&&m| !self.derivatives_of[m]) {
+            return Err(DiagnoseError::Fit(format!(
+                "the linearisation lacks the offset derivatives of {}",
+                MECHANISMS[m]
+            )));
+        }
         let mut problem = LinearProblem {
             lin: self,
             data,
             a0,
             free,
+            varying,
             rows: &rows,
-            weights: vec![1.0; rows.len()],
+            root_weights: vec![1.0; rows.len()],
         };
         let mut start: Vec<Real> = free.iter().map(|&m| a0[m]).collect();
         start.extend(
@@ -631,7 +748,10 @@ impl Linear {
                 .iter()
                 .map(|&i| (data.y[i] - p[i]) / data.sigma[i])
                 .collect();
-            problem.weights = score::huber_weights(&u, score::HUBER_C);
+            problem.root_weights = score::huber_weights(&u, score::HUBER_C)
+                .iter()
+                .map(|w| w.sqrt())
+                .collect();
             start.clone_from(&f.parameters);
             fit = Some(f);
         }
@@ -649,9 +769,14 @@ struct LinearProblem<'a> {
     data: &'a Data<'a>,
     a0: &'a [Real],
     free: &'a [usize],
+    /// The mechanisms whose amplitudes can differ from the model's (the
+    /// free ones and those `a0` moves), ascending: the other terms of the
+    /// predictions' sums over mechanisms are exact zeros, left out.
+    varying: Vec<usize>,
     rows: &'a [usize],
-    /// Huber weights of the rows (their residuals are scaled by √w).
-    weights: Vec<Real>,
+    /// Square roots of the rows' Huber weights (their residuals are scaled
+    /// by them).
+    root_weights: Vec<Real>,
 }
 
 /// Rounds of the reweighted fit: the first unweighted, then two with the
@@ -665,6 +790,57 @@ impl LinearProblem<'_> {
             a[m] = p[j];
         }
         (a, p[self.free.len()..].to_vec())
+    }
+}
+
+/// The linearised predictions' coefficients at amplitudes `a` and offsets
+/// δ: the amplitudes' differences from the model's, a_m − a_m,model, of
+/// the mechanisms `moved` (the others' are zero), and the offsets' steps
+/// δ − δ₀. Row by row, [`Terms::value`] sums in the order
+/// `Evaluator::predict` and a sum over every mechanism would, so that
+/// leaving the zero terms out changes no result.
+struct Terms<'a> {
+    moved: &'a [usize],
+    da: Vec<Real>,
+    steps: Vec<Real>,
+}
+
+impl<'a> Terms<'a> {
+    fn new(lin: &Linear, ev: &Evaluator, a: &[Real], moved: &'a [usize], offsets: &[Real]) -> Self {
+        Self {
+            moved,
+            da: (0..a.len()).map(|m| a[m] - ev.present[m]).collect(),
+            steps: offsets
+                .iter()
+                .zip(&lin.offsets)
+                .map(|(x, y)| x - y)
+                .collect(),
+        }
+    }
+
+    /// Contributions `c` of row `i` at the amplitudes: model + Σ_m
+    /// (a_m − a_m,model) c_m.
+    fn at(&self, c: &Contributions, i: usize) -> Real {
+        c.model[i]
+            + self
+                .moved
+                .iter()
+                .map(|&m| self.da[m] * c.columns[m][i])
+                .sum::<Real>()
+    }
+
+    /// Row `i`'s prediction; `derivative(k, ∂ŷᵢ/∂δ_k)` sees each offset's
+    /// derivative at the amplitudes.
+    fn value(&self, lin: &Linear, i: usize, derivative: &mut dyn FnMut(usize, Real)) -> Real {
+        let mut p = self.at(&lin.c, i);
+        for (k, d) in lin.dc.iter().enumerate() {
+            let di = self.at(d, i);
+            derivative(k, di);
+            if self.steps[k] != 0.0 {
+                p += di * self.steps[k];
+            }
+        }
+        p
     }
 }
 
@@ -682,45 +858,47 @@ impl digitus_fit::Problem for LinearProblem<'_> {
         jacobian: Option<&mut Mat<Real>>,
     ) -> Result<(), String> {
         let (a, off) = self.unpack(p);
-        let pred = self.lin.predict(self.data, &a, &off);
-        for (k, &i) in self.rows.iter().enumerate() {
-            r[k] = (pred[i] - self.data.y[i]) / self.data.sigma[i] * self.weights[k].sqrt();
-        }
+        let lin = self.lin;
+        let terms = Terms::new(lin, self.data.evaluator, &a, &self.varying, &off);
+        let (y, sigma) = (&self.data.y, &self.data.sigma);
         let n = self.rows.len();
+        // the offsets' derivatives at the amplitudes, per row (the
+        // Jacobian's offset columns)
+        let mut derivatives = vec![vec![0.0; n]; if jacobian.is_some() { off.len() } else { 0 }];
+        for (k, &i) in self.rows.iter().enumerate() {
+            let pred = terms.value(lin, i, &mut |o, dp| {
+                if let Some(col) = derivatives.get_mut(o) {
+                    col[k] = dp;
+                }
+            });
+            r[k] = (pred - y[i]) / sigma[i] * self.root_weights[k];
+        }
         for (k, o) in off.iter().enumerate() {
             r[n + k] = o / OFFSET_PRIOR_SD;
         }
-        if let Some(j) = jacobian {
-            let ev = self.data.evaluator;
-            let steps: Vec<Real> = off
-                .iter()
-                .zip(&self.lin.offsets)
-                .map(|(x, y)| x - y)
-                .collect();
-            for (col, &m) in self.free.iter().enumerate() {
-                for (k, &i) in self.rows.iter().enumerate() {
-                    let mut v = self.lin.c.columns[m][i];
-                    for (d, s) in self.lin.dc.iter().zip(&steps) {
-                        v += d.columns[m][i] * s;
-                    }
-                    j[(k, col)] = v / self.data.sigma[i] * self.weights[k].sqrt();
+        let Some(j) = jacobian else {
+            return Ok(());
+        };
+        let n_free = self.free.len();
+        for (col, &m) in self.free.iter().enumerate() {
+            let out = j.col_as_slice_mut(col);
+            for (k, &i) in self.rows.iter().enumerate() {
+                let mut v = lin.c.columns[m][i];
+                for (d, s) in lin.dc.iter().zip(&terms.steps) {
+                    v += d.columns[m][i] * s;
                 }
+                out[k] = v / sigma[i] * self.root_weights[k];
             }
-            for (o, d) in self.lin.dc.iter().enumerate() {
-                let dp = ev.predict(d, &a);
-                for (k, &i) in self.rows.iter().enumerate() {
-                    j[(k, self.free.len() + o)] =
-                        dp[i] / self.data.sigma[i] * self.weights[k].sqrt();
-                }
+            out[n..].fill(0.0);
+        }
+        for (o, dp) in derivatives.iter().enumerate() {
+            let out = j.col_as_slice_mut(n_free + o);
+            for (k, &i) in self.rows.iter().enumerate() {
+                out[k] = dp[k] / sigma[i] * self.root_weights[k];
             }
             // the prior's rows
-            let n = self.rows.len();
-            for o in 0..self.lin.offsets.len() {
-                for col in 0..self.n_parameters() {
-                    j[(n + o, col)] = 0.0;
-                }
-                j[(n + o, self.free.len() + o)] = 1.0 / OFFSET_PRIOR_SD;
-            }
+            out[n..].fill(0.0);
+            out[n + o] = 1.0 / OFFSET_PRIOR_SD;
         }
         Ok(())
     }
@@ -740,12 +918,15 @@ pub fn diagnose(
 /// Diagnose prepared data.
 pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, DiagnoseError> {
     let ev = data.evaluator;
-    let c0 = ev.contributions(
-        &data.design,
-        &vec![0.0; data.design.offset_coordinates.len()],
-    )?;
+    // the baseline fit starts from the model as it is, linearised at zero
+    // offsets: its contributions there also tell which parameters are free
+    let zeros = vec![0.0; data.design.offset_coordinates.len()];
+    let (c0, lengths0) = ev.evaluate(&data.design, &zeros)?;
     let free = data.base_free(&c0);
-    let (baseline, lin) = data.fitted_with_shape_linear(&free, options.folds, None)?;
+    let need = needed(ev, &free, &ev.present);
+    let lin0 = Linear::around(data, &zeros, c0, lengths0, &need)?;
+    let (baseline, mut lin) =
+        data.fitted_with_shape_linear(&free, options.folds, Some((&ev.present, lin0)))?;
     // the screening at the fitted shape
     let shaped;
     let data = if baseline.slack != data.design.slack {
@@ -755,6 +936,8 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         data
     };
     let n = data.y.len();
+    // the screening uses every mechanism's offset derivatives
+    lin.complete(data, &[true; MECHANISMS.len()])?;
     // the noise model from the fullest model's residuals (standardised)
     let mut full = free.clone();
     for m in data.all_available() {
@@ -947,7 +1130,14 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
     // nearer each refit's optimum than the baseline's
     let confirming = out.iter().take(options.confirm).any(|c| !c.undetectable);
     let full_lin = if confirming {
-        Some(Linear::at(data, &of)?)
+        // with the derivatives of every mechanism a refit frees
+        let mut need = needed(ev, &free, &baseline.amplitudes);
+        for c in out.iter().take(options.confirm).filter(|c| !c.undetectable) {
+            if let Some(m) = column(&c.mechanism) {
+                need[m] = true;
+            }
+        }
+        Some(Linear::at(data, &of, &need)?)
     } else {
         None
     };
@@ -1135,7 +1325,11 @@ fn family(
     if name == "muscle_passive" {
         let h = 1e-3;
         let shifted = data.with_slack(data.design.slack * (1.0 + h))?;
-        let c = data.evaluator.contributions(&shifted.design, offsets)?;
+        // only this column is needed
+        let only: Vec<bool> = (0..MECHANISMS.len()).map(|k| k == m).collect();
+        let (c, _) = data
+            .evaluator
+            .evaluate_only(&shifted.design, offsets, &only)?;
         let d: Vec<Real> = c.columns[m]
             .iter()
             .zip(col)
