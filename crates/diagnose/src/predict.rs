@@ -94,8 +94,9 @@ pub struct Design {
     /// design's copies at other slack lengths).
     muscle_passive: Option<Arc<CompiledModel>>,
     /// Those muscles' Hill units with the tendon slack lengths scaled by
-    /// `slack`: (muscle index, unit), in the model's order.
-    passive_units: Vec<(usize, HillMuscle)>,
+    /// `slack`: (muscle index, unit, its mechanism's torque scale), in the
+    /// model's order.
+    passive_units: Vec<(usize, HillMuscle, Real)>,
     /// The slack-length scale of `passive_units`.
     pub slack: Real,
     torque_coordinates: Vec<usize>,
@@ -362,6 +363,11 @@ impl Evaluator {
                     return Err(unknown("a moment arm needs a muscle".into()));
                 }
                 (Kind::PassiveTorque | Kind::JointTorque, _) => None,
+                (Kind::JointAngle, _) if set.trials[o.trial].motion.is_some() => {
+                    return Err(unknown(
+                        "time series (joint angles) are not screened or fitted yet: `digitus compare` predicts them by forward dynamics".into(),
+                    ));
+                }
                 (k, _) => {
                     return Err(unknown(format!(
                         "'{}' observations are not predicted yet (moment_arm and passive_torque are)",
@@ -484,7 +490,7 @@ impl Evaluator {
         let Some(cm) = &design.muscle_passive else {
             return Ok(());
         };
-        for (m, _) in cm.passive_muscles() {
+        for (m, _, scale) in cm.passive_muscles() {
             let muscle = &cm.muscles[m];
             let mut hill = muscle.hill.clone().ok_or_else(|| {
                 PredictError::Model(format!("muscle '{}' has no Hill model", muscle.name))
@@ -492,7 +498,7 @@ impl Evaluator {
             hill.tendon_slack_length *= slack;
             let unit = HillMuscle::new(&hill)
                 .map_err(|e| PredictError::Model(format!("muscle '{}': {e}", muscle.name)))?;
-            design.passive_units.push((m, unit));
+            design.passive_units.push((m, unit, scale));
         }
         Ok(())
     }
@@ -661,7 +667,8 @@ impl Evaluator {
 
     /// The passive muscle forces' generalised forces from their geometry
     /// (one length and moment arms per unit of `design`), each unit's
-    /// tendon force at static equilibrium through its moment arms.
+    /// tendon force at static equilibrium through its moment arms, times
+    /// its mechanism's torque scale.
     fn passive_muscle_torque(
         &self,
         design: &Design,
@@ -669,12 +676,12 @@ impl Evaluator {
         n_coordinates: usize,
     ) -> Result<Vec<Real>, String> {
         let mut tau = vec![0.0; n_coordinates];
-        for ((m, unit), (length, arms)) in design.passive_units.iter().zip(geometry) {
+        for ((m, unit, scale), (length, arms)) in design.passive_units.iter().zip(geometry) {
             let s = unit
                 .equilibrium(*length, 0.0)
                 .map_err(|e| format!("muscle '{}': {e}", self.model.muscles[*m].name))?;
             for (t, r) in tau.iter_mut().zip(arms) {
-                *t += s.tendon_force * r;
+                *t += scale * s.tendon_force * r;
             }
         }
         Ok(tau)
@@ -723,7 +730,7 @@ impl Evaluator {
                     .into_iter()
                     .map(Some)
                     .collect();
-                for (m, _) in &design.passive_units {
+                for (m, _, _) in &design.passive_units {
                     let g = all
                         .get_mut(*m)
                         .and_then(Option::take)
