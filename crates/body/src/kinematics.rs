@@ -28,7 +28,7 @@ fn sorted_position(open: &[(usize, Vec3, Vec3)], i: usize) -> usize {
 const OPEN_NODES: usize = 8;
 
 /// World poses of a skeleton at one posture.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Poses {
     /// The posture, couplers applied [rad|m].
     pub(crate) q: Vec<Real>,
@@ -51,12 +51,30 @@ impl Skeleton {
     /// Forward kinematics at posture `q` (one value per coordinate, rad or m;
     /// dependent coordinates are recomputed from their couplers).
     pub fn poses(&self, q: &[Real]) -> Result<Poses, BodyError> {
+        let mut poses = Poses::default();
+        self.poses_into(q, &mut poses)?;
+        Ok(poses)
+    }
+
+    /// [`Self::poses`] written into `poses`, whose buffers are reused (no
+    /// allocation once they have the skeleton's sizes): x_g,n for every
+    /// node, S for every axis. On error `poses` is left unchanged.
+    pub fn poses_into(&self, q: &[Real], poses: &mut Poses) -> Result<(), BodyError> {
         self.check_input("q", q)?;
-        let mut q = q.to_vec();
-        self.apply_couplers(&mut q);
-        let axis = self.axis_values(&q);
-        let mut nodes: Vec<Iso3> = Vec::with_capacity(self.nodes.len());
-        let mut subspace = vec![Motion::zero(); self.axes.len()];
+        let Poses {
+            q: qc,
+            nodes,
+            subspace,
+            axis,
+        } = poses;
+        qc.clear();
+        qc.extend_from_slice(q);
+        self.apply_couplers(qc);
+        self.axis_values_into(qc, axis);
+        nodes.clear();
+        nodes.reserve(self.nodes.len());
+        subspace.clear();
+        subspace.resize(self.axes.len(), Motion::zero());
         for node in &self.nodes {
             let before = match node.parent {
                 Some(p) => nodes[p] * node.offset,
@@ -91,12 +109,7 @@ impl Skeleton {
             };
             nodes.push(pose);
         }
-        Ok(Poses {
-            q,
-            nodes,
-            subspace,
-            axis,
-        })
+        Ok(())
     }
 
     /// World pose of a segment frame, x_gb.

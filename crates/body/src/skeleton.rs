@@ -836,23 +836,22 @@ impl Skeleton {
 
     /// Value, and first and second derivative with respect to the
     /// independent coordinate that drives it, of every joint axis:
-    /// `(a, ∂a/∂q_ind, ∂²a/∂q_ind², ind)`.
-    pub(crate) fn axis_values(&self, q: &[Real]) -> Vec<(Real, Real, Real, usize)> {
-        self.axes
-            .iter()
-            .map(|ax| {
-                let (a, a1, a2) = ax.function.eval(q[ax.coordinate]);
-                match &self.sources[ax.coordinate] {
-                    Source::Independent => (a, a1, a2, ax.coordinate),
-                    Source::Coupled {
-                        independent,
-                        function,
-                    } => {
-                        let (_, g1, g2) = function.eval(q[*independent]);
-                        (a, a1 * g1, a2 * g1 * g1 + a1 * g2, *independent)
-                    }
+    /// `(a, ∂a/∂q_ind, ∂²a/∂q_ind², ind)`, written into `out` (cleared
+    /// first).
+    pub(crate) fn axis_values_into(&self, q: &[Real], out: &mut Vec<(Real, Real, Real, usize)>) {
+        out.clear();
+        out.extend(self.axes.iter().map(|ax| {
+            let (a, a1, a2) = ax.function.eval(q[ax.coordinate]);
+            match &self.sources[ax.coordinate] {
+                Source::Independent => (a, a1, a2, ax.coordinate),
+                Source::Coupled {
+                    independent,
+                    function,
+                } => {
+                    let (_, g1, g2) = function.eval(q[*independent]);
+                    (a, a1 * g1, a2 * g1 * g1 + a1 * g2, *independent)
                 }
-            })
-            .collect()
+            }
+        }));
     }
 }
