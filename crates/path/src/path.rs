@@ -135,14 +135,16 @@ pub struct Contact {
 }
 
 /// Convergence status of an evaluation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Status {
     /// Every wrap converged.
+    #[default]
     Converged,
 }
 
-/// A path evaluated at one posture.
-#[derive(Clone, Debug, PartialEq)]
+/// A path evaluated at one posture (`Default`: an empty state to evaluate
+/// into, see [`Path::evaluate_into`]).
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct PathState {
     /// Total length L [m].
     pub length: Real,
@@ -287,19 +289,22 @@ impl Path {
         Ok(())
     }
 
-    /// Active point indices at posture q.
-    fn active_points(&self, q: &[Real]) -> Vec<usize> {
-        let mut active = Vec::with_capacity(self.points.len());
-        active.extend(
-            (0..self.points.len()).filter(|&i| match &self.points[i].kind {
+    /// Active point indices at posture q, written into `active`.
+    fn active_points_into(&self, q: &[Real], active: &mut Vec<usize>) {
+        active.clear();
+        active.reserve(self.points.len());
+        for (i, p) in self.points.iter().enumerate() {
+            let on = match &p.kind {
                 PointKind::Conditional { coordinate, range } => {
                     let v = q[coordinate.index()];
                     v >= range[0] && v <= range[1]
                 }
                 _ => true,
-            }),
-        );
-        active
+            };
+            if on {
+                active.push(i);
+            }
+        }
     }
 
     /// Evaluate the path at the posture of `poses`. `warm` (optional)
@@ -321,21 +326,111 @@ impl Path {
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<Vec3>,
-        mut warm: Option<&mut PathWarm>,
+        warm: Option<&mut PathWarm>,
     ) -> Result<PathState, PathError> {
-        let active = self.active_points(poses.q());
+        let mut state = PathState::default();
+        self.evaluate_into(sk, poses, origin, None, warm, &mut state)?;
+        Ok(state)
+    }
+
+    /// [`Self::evaluate_from`] written into `state`, whose vectors are
+    /// reused (no allocation once they are large enough). `frames`, when
+    /// given, are the world frames of the path's obstacles in order,
+    /// x_g,obstacle = x_g,segment · frame (computed as
+    /// `sk.segment_pose(poses, segment) * frame`, so that a caller can
+    /// share them between paths with the same obstacle frames); otherwise
+    /// they are computed here. On error `state` holds a partial evaluation.
+    pub fn evaluate_into(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        origin: Option<Vec3>,
+        frames: Option<&[Iso3]>,
+        warm: Option<&mut PathWarm>,
+        state: &mut PathState,
+    ) -> Result<(), PathError> {
+        self.evaluate_nodes(sk, poses, origin, frames, warm, state)?;
+        state.length = polyline_length(&state.nodes);
+        Ok(())
+    }
+
+    /// [`Self::evaluate_into`] and [`Self::length_gradient_into`] in one:
+    /// the state, L = Σ pieces [m] and ∂L/∂q into `grad` (each straight
+    /// piece measured once for both), the same numbers bit for bit.
+    pub fn evaluate_with_gradient_into(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        origin: Option<(Vec3, Option<&DMat>)>,
+        frames: Option<&[Iso3]>,
+        state: &mut PathState,
+        grad: &mut Vec<Real>,
+    ) -> Result<(), PathError> {
+        self.evaluate_nodes(sk, poses, origin.map(|o| o.0), frames, None, state)?;
+        let jacobian = origin.and_then(|o| o.1);
+        state.length = self.nodes_gradient(sk, poses, &state.nodes, jacobian, grad);
+        Ok(())
+    }
+
+    /// The nodes, contacts, active points, status and iterations of
+    /// [`Self::evaluate_into`] (all but the length).
+    fn evaluate_nodes(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        origin: Option<Vec3>,
+        frames: Option<&[Iso3]>,
+        mut warm: Option<&mut PathWarm>,
+        state: &mut PathState,
+    ) -> Result<(), PathError> {
+        if let Some(f) = frames
+            && f.len() != self.obstacles.len()
+        {
+            return Err(PathError::Invalid {
+                path: self.name.clone(),
+                message: format!(
+                    "{} obstacle frames given for {} obstacles",
+                    f.len(),
+                    self.obstacles.len()
+                ),
+            });
+        }
+        if self.obstacles.windows(2).any(|w| w[1].after < w[0].after) {
+            return Err(PathError::Invalid {
+                path: self.name.clone(),
+                message: "obstacles must be listed in path order (non-decreasing 'after')".into(),
+            });
+        }
+        let frame = |j: usize| match frames {
+            Some(f) => f[j],
+            None => self.obstacle_frame(sk, poses, j),
+        };
+        let PathState {
+            nodes,
+            contacts,
+            status,
+            iterations,
+            active,
+            ..
+        } = state;
+        self.active_points_into(poses.q(), active);
         // without a warm-start memory every wrap starts cold: each obstacle
         // lies on one stretch, so no solution of this evaluation is reused
         // within it
         if let Some(w) = warm.as_deref_mut() {
             w.wraps.resize(self.obstacles.len(), None);
         }
-        let mut nodes = Vec::with_capacity(active.len() + 2 * self.obstacles.len());
-        let mut contacts = Vec::with_capacity(self.obstacles.len());
+        nodes.clear();
+        nodes.reserve(active.len() + 2 * self.obstacles.len());
+        contacts.clear();
+        contacts.reserve(self.obstacles.len());
         let mut sweeps_total = 0;
         // the world position of the current point when the stretch before
         // it needed it already
         let mut reached: Option<Vec3> = None;
+        // obstacles are in path order: those before `next_obstacle` lie on
+        // earlier stretches
+        let mut next_obstacle = 0;
         for (k, &i) in active.iter().enumerate() {
             let p = &self.points[i];
             let start = match (origin, reached.take()) {
@@ -353,53 +448,51 @@ impl Path {
                 break;
             };
             // obstacles on this stretch: those following a point in [i, next)
-            let mut on = (0..self.obstacles.len())
-                .filter(|&j| self.obstacles[j].after >= i && self.obstacles[j].after < next);
-            let Some(first) = on.next() else {
+            while next_obstacle < self.obstacles.len() && self.obstacles[next_obstacle].after < i {
+                next_obstacle += 1;
+            }
+            let first = next_obstacle;
+            while next_obstacle < self.obstacles.len() && self.obstacles[next_obstacle].after < next
+            {
+                next_obstacle += 1;
+            }
+            let on = first..next_obstacle;
+            if on.is_empty() {
                 continue;
-            };
+            }
             let end = point_world(sk, poses, &self.points[next]);
             reached = Some(end);
-            match on.next() {
-                None => {
-                    // one obstacle: wrapped directly
-                    let x = self.obstacle_frame(sk, poses, first);
-                    let w_start = warm.as_deref().and_then(|w| w.wraps[first].as_ref());
-                    let q = self.query(first, &x, &start, &end, w_start);
-                    let result = wrap(&self.obstacles[first].obstacle.shape, &q);
-                    // the wrap is read where it was written (moving it
-                    // costs more than the bookkeeping that reads it)
-                    let skipped;
-                    let w = match &result {
-                        Ok(w) => w,
-                        Err(error) => {
-                            skipped = self.wrap_failed(first, &q, error)?;
-                            &skipped
-                        }
-                    };
-                    self.record(first, w, &x, &mut nodes, &mut contacts, warm.as_deref_mut());
-                }
-                Some(second) => {
-                    let obs: Vec<usize> = [first, second].into_iter().chain(on).collect();
-                    let (wraps, sweeps) =
-                        self.solve_stretch(sk, poses, &obs, start, end, warm.as_deref())?;
-                    sweeps_total += sweeps;
-                    for (j, (w, x)) in obs.iter().zip(wraps) {
-                        self.record(*j, &w, &x, &mut nodes, &mut contacts, warm.as_deref_mut());
+            if on.len() == 1 {
+                // one obstacle: wrapped directly
+                let x = frame(first);
+                let w_start = warm.as_deref().and_then(|w| w.wraps[first].as_ref());
+                let q = self.query(first, &x, &start, &end, w_start);
+                let result = wrap(&self.obstacles[first].obstacle.shape, &q);
+                // the wrap is read where it was written (moving it
+                // costs more than the bookkeeping that reads it)
+                let skipped;
+                let w = match &result {
+                    Ok(w) => w,
+                    Err(error) => {
+                        skipped = self.wrap_failed(first, &q, error)?;
+                        &skipped
                     }
+                };
+                self.record(first, w, &x, nodes, contacts, warm.as_deref_mut());
+            } else {
+                let obs: Vec<usize> = on.collect();
+                let (wraps, sweeps) =
+                    self.solve_stretch(&frame, &obs, start, end, warm.as_deref())?;
+                sweeps_total += sweeps;
+                for (j, (w, x)) in obs.iter().zip(wraps) {
+                    self.record(*j, &w, &x, nodes, contacts, warm.as_deref_mut());
                 }
             }
         }
         contacts.sort_by_key(|c| c.obstacle);
-        let length = polyline_length(&nodes);
-        Ok(PathState {
-            length,
-            nodes,
-            contacts,
-            status: Status::Converged,
-            iterations: sweeps_total,
-            active,
-        })
+        *status = Status::Converged;
+        *iterations = sweeps_total;
+        Ok(())
     }
 
     /// World frame of obstacle `j`.
@@ -479,7 +572,14 @@ impl Path {
     ) {
         let o = &self.obstacles[j].obstacle;
         let to_world = |p: &Vec3| (x * nalgebra::Point3::from(*p)).coords;
-        let (enter, exit) = (to_world(&w.enter), to_world(&w.exit));
+        let enter = to_world(&w.enter);
+        // a straight wrap's enter and exit are one point (bit for bit)
+        let same = |a: &Vec3, b: &Vec3| a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits());
+        let exit = if same(&w.enter, &w.exit) {
+            enter
+        } else {
+            to_world(&w.exit)
+        };
         if w.in_contact {
             nodes.push(Node {
                 position: enter,
@@ -514,17 +614,13 @@ impl Path {
     /// neighbours' current contact points until they settle.
     fn solve_stretch(
         &self,
-        sk: &Skeleton,
-        poses: &Poses,
+        frame: &impl Fn(usize) -> Iso3,
         obs: &[usize],
         start: Vec3,
         end: Vec3,
         warm: Option<&PathWarm>,
     ) -> Result<(Vec<(Wrap, Iso3)>, usize), PathError> {
-        let frames: Vec<Iso3> = obs
-            .iter()
-            .map(|&j| self.obstacle_frame(sk, poses, j))
-            .collect();
+        let frames: Vec<Iso3> = obs.iter().map(|&j| frame(j)).collect();
         let solve = |n: usize, a: &Vec3, b: &Vec3, w: Option<&WarmStart>| {
             self.wrap_obstacle(obs[n], &frames[n], a, b, w)
         };
@@ -599,25 +695,40 @@ impl Path {
         state: &PathState,
         origin_jacobian: Option<&DMat>,
     ) -> Vec<Real> {
-        self.nodes_gradient(sk, poses, &state.nodes, origin_jacobian)
+        let mut grad = Vec::new();
+        self.length_gradient_into(sk, poses, state, origin_jacobian, &mut grad);
+        grad
     }
 
-    /// [`Self::length_gradient_from`] of the polyline `nodes` (a state's
-    /// nodes, or a distal part of them).
+    /// [`Self::length_gradient_from`] written into `grad` (resized to
+    /// n_coordinates; no allocation once it is large enough):
+    /// ∂L/∂q = Σ_pieces ê·(∂y/∂q − ∂x/∂q) [m/rad or m/m].
+    pub fn length_gradient_into(
+        &self,
+        sk: &Skeleton,
+        poses: &Poses,
+        state: &PathState,
+        origin_jacobian: Option<&DMat>,
+        grad: &mut Vec<Real>,
+    ) {
+        self.nodes_gradient(sk, poses, &state.nodes, origin_jacobian, grad);
+    }
+
+    /// [`Self::length_gradient_into`] of the polyline `nodes` (a state's
+    /// nodes, or a distal part of them); returns the polyline's length.
     fn nodes_gradient(
         &self,
         sk: &Skeleton,
         poses: &Poses,
         nodes: &[Node],
         origin_jacobian: Option<&DMat>,
-    ) -> Vec<Real> {
+        grad: &mut Vec<Real>,
+    ) -> Real {
         let n = sk.n_coordinates();
         // (not vec![0.0; n]: zeroed allocations bypass the allocator's
         // fast path for small blocks)
-        let mut grad = Vec::with_capacity(n);
+        grad.clear();
         grad.resize(n, 0.0);
-        // each node's Jacobian enters with the sum of the unit vectors of
-        // the pieces it ends (+) and starts (−)
         let mut on_stack = [Vec3::zeros(); STACK_NODES];
         let mut on_heap = Vec::new();
         let weight = if nodes.len() <= STACK_NODES {
@@ -626,40 +737,31 @@ impl Path {
             on_heap.resize(nodes.len(), Vec3::zeros());
             &mut on_heap[..]
         };
-        for k in 0..nodes.len().saturating_sub(1) {
-            if nodes[k].surface_after > 0.0 {
-                continue; // on the surface: no straight piece
-            }
-            let d = nodes[k + 1].position - nodes[k].position;
-            let len = d.norm();
-            if len <= 0.0 {
-                continue;
-            }
-            let e = d / len;
-            weight[k] -= e;
-            weight[k + 1] += e;
-        }
+        let length = length_and_weights(nodes, weight);
         let weight = &*weight;
         // every node's point Jacobian, in one pass up the tree (the origin
         // on a host tendon has its own Jacobian)
         let tendon_origin = origin_jacobian.is_some();
+        let first = usize::from(tendon_origin).min(nodes.len());
         sk.add_points_jacobian_transpose(
             poses,
-            nodes
+            nodes[first..]
                 .iter()
-                .zip(weight)
-                .enumerate()
-                .filter(|(k, (_, w))| !(*k == 0 && tendon_origin) && w.norm_squared() > 0.0)
-                .map(|(_, (node, w))| (node.segment, node.position, *w)),
-            &mut grad,
+                .zip(&weight[first..])
+                .filter(|(_, w)| w.norm_squared() > 0.0)
+                .map(|(node, w)| (node.segment, node.position, *w)),
+            grad,
         );
         if let Some(j) = origin_jacobian {
-            add_weighted(&mut grad, j, &weight[0]);
+            add_weighted(grad, j, &weight[0]);
         }
+        let moving = |node: &Node| match node.point.map(|i| &self.points[i].kind) {
+            Some(PointKind::Moving { components }) => Some(components),
+            _ => None,
+        };
         for (k, (node, w)) in nodes.iter().zip(weight).enumerate() {
             // moving point: + R ∂p_b/∂q_c
-            let Some(PointKind::Moving { components }) = node.point.map(|i| &self.points[i].kind)
-            else {
+            let Some(components) = moving(node) else {
                 continue;
             };
             if w.norm_squared() == 0.0 || (k == 0 && tendon_origin) {
@@ -671,11 +773,11 @@ impl Path {
                     let mut dir = Vec3::zeros();
                     dir[axis] = f.eval(poses.q()[coord.index()]).1;
                     let v = x.rotation * dir;
-                    fold_coordinate(sk, poses, &mut grad, *coord, w.dot(&v));
+                    fold_coordinate(sk, poses, grad, *coord, w.dot(&v));
                 }
             }
         }
-        grad
+        length
     }
 
     /// Lengthening speed L̇ = (∂L/∂q)·q̇ [m/s].
@@ -700,6 +802,32 @@ impl Path {
             .map(|g| -g)
             .collect()
     }
+}
+
+/// The length of a polyline with surface stretches [m], L = Σ pieces, and
+/// into `weight` (one per node, zero) the weight of each node in its
+/// length gradient: the unit vector of the straight piece it ends (+) and
+/// of the one it starts (−), w_k = ê_(k−1) − ê_k, ê = (y − x)/|y − x| (a
+/// piece on a surface, or of zero length, counts as none).
+fn length_and_weights(nodes: &[Node], weight: &mut [Vec3]) -> Real {
+    // (the sum as polyline_length's, which starts at −0)
+    let mut length = -0.0;
+    for k in 0..nodes.len().saturating_sub(1) {
+        if nodes[k].surface_after > 0.0 {
+            length += nodes[k].surface_after;
+            continue; // on the surface: no straight piece
+        }
+        let d = nodes[k + 1].position - nodes[k].position;
+        let len = d.norm();
+        length += len;
+        if len <= 0.0 {
+            continue;
+        }
+        let e = d / len;
+        weight[k] -= e;
+        weight[k + 1] += e;
+    }
+    length
 }
 
 /// Add `Jᵀ w` to `grad`.
@@ -804,7 +932,8 @@ pub fn tendon_point(
             };
             let (ja, jb) = (jac(a), jac(b));
             // ∂D_a/∂q: the gradient of the distal sub-path from node a
-            let dd = host.nodes_gradient(sk, poses, &nodes[k..], None);
+            let mut dd = Vec::new();
+            host.nodes_gradient(sk, poses, &nodes[k..], None, &mut dd);
             let proj = nalgebra::Matrix3::identity() - e * e.transpose();
             let inv_len = 1.0 / len;
             let mut jacobian = ja;

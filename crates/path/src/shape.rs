@@ -62,8 +62,33 @@ impl Shape {
         }
     }
 
+    /// True if the parameters are valid (what [`Self::check`] checks,
+    /// without the message): finite positive radii and semi-axes, a finite
+    /// non-negative half length and ring radius, 0 < tube < ring radius.
+    #[inline]
+    pub fn is_valid(&self) -> bool {
+        let pos = |x: Real| x.is_finite() && x > 0.0;
+        match *self {
+            Shape::Sphere { radius } => pos(radius),
+            Shape::Cylinder {
+                radius,
+                half_length,
+            } => pos(radius) && half_length.is_none_or(|h| h.is_finite() && h >= 0.0),
+            Shape::Ellipsoid { semi_axes } => semi_axes.iter().all(|&x| pos(x)),
+            Shape::Torus {
+                ring_radius,
+                tube_radius,
+                ..
+            } => pos(ring_radius) && pos(tube_radius) && tube_radius < ring_radius,
+            Shape::Ring { radius } => radius.is_finite() && radius >= 0.0,
+        }
+    }
+
     /// Validity of the parameters (finite, positive, r < R for tori).
     pub fn check(&self) -> Result<(), String> {
+        if self.is_valid() {
+            return Ok(());
+        }
         let pos = |x: Real| x.is_finite() && x > 0.0;
         match *self {
             Shape::Sphere { radius } if !pos(radius) => {

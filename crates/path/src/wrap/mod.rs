@@ -216,7 +216,9 @@ pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
     {
         return Err(WrapError::NonFinite);
     }
-    shape.check().map_err(WrapError::InvalidShape)?;
+    if !shape.is_valid() {
+        shape.check().map_err(WrapError::InvalidShape)?;
+    }
     match *shape {
         Shape::Sphere { radius } => wrap_sphere(radius, q),
         Shape::Cylinder {
