@@ -1,12 +1,15 @@
 //! The default hand's muscles (issue 7): every muscle's length and all its
 //! moment arms at one posture (forward kinematics included, all muscles at
-//! once by `muscles_geometry`, and one at a time), with wrapping and, as the
-//! baseline in the same process, via points only (seed 003's VIA
-//! configuration), and with the wrist extended (the long flexors on their
-//! carpal ellipsoid); and the whole moment-arm validation run.
+//! once by `muscles_geometry_into` with buffers kept between iterations,
+//! by the allocating `muscles_geometry`, and one at a time), with wrapping
+//! and, as the baseline in the same process, via points only (seed 003's
+//! VIA configuration), and with the wrist extended (the long flexors on
+//! their carpal ellipsoid); and the whole moment-arm validation run. The
+//! buffers keep memory only: every iteration computes the poses and every
+//! length and moment arm from the posture, all wraps from a cold start.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use digitus_model::hand;
+use digitus_model::{GeometryBuffers, hand};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -28,7 +31,20 @@ fn bench(c: &mut Criterion) {
         ] {
             q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
         }
+        let mut poses = s.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+        let mut buffers = GeometryBuffers::default();
         g.bench_function(name, |b| {
+            b.iter(|| {
+                s.poses_into(black_box(&q), &mut poses)
+                    .unwrap_or_else(|e| panic!("{e}"));
+                black_box(
+                    cm.muscles_geometry_into(&poses, &mut buffers)
+                        .unwrap_or_else(|e| panic!("{e}")),
+                );
+            })
+        });
+        // the same with fresh output (poses, geometries) every time
+        g.bench_function(format!("{name}_allocating"), |b| {
             b.iter(|| {
                 let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
                 black_box(
@@ -63,13 +79,16 @@ fn bench(c: &mut Criterion) {
     ] {
         q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
     }
+    let mut poses = s.poses(&q).unwrap_or_else(|e| panic!("{e}"));
+    let mut buffers = GeometryBuffers::default();
     g.bench_function("wrapping_wrist_extended", |b| {
         b.iter(|| {
-            let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
+            s.poses_into(black_box(&q), &mut poses)
+                .unwrap_or_else(|e| panic!("{e}"));
             black_box(
-                cm.muscles_geometry(&poses)
+                cm.muscles_geometry_into(&poses, &mut buffers)
                     .unwrap_or_else(|e| panic!("{e}")),
-            )
+            );
         })
     });
     g.finish();

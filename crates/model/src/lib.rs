@@ -16,6 +16,7 @@
 
 mod error;
 pub mod file;
+mod geometry;
 
 pub mod hand;
 pub mod hand_muscles;
@@ -27,6 +28,7 @@ mod passive;
 mod scale;
 
 pub use error::ModelError;
+pub use geometry::GeometryBuffers;
 pub use mechanism::{
     Bushing, CoordinateLimit, ForearmOrientation, Gravity, JointExponential, JointSpringDamper,
     Mechanism, MechanismKind, MusclePassive, STANDARD_GRAVITY, SegmentFrame, Wrapping,

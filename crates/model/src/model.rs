@@ -1,6 +1,7 @@
 //! A model (skeleton + mechanisms + reference subject) and its compiled form.
 
 use crate::error::{Location, ModelError};
+use crate::geometry::{FramePlan, GeometryBuffers};
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::muscle::{MuscleDef, MusclePath, ObstacleDef, compile_muscles};
 use crate::passive::{MusclePassiveForces, PassiveForces};
@@ -9,7 +10,7 @@ use digitus_body::Poses;
 use digitus_body::{CoordinateIndex, SegmentIndex, Skeleton, SkeletonSpec};
 use digitus_math::{Real, Vec3};
 use digitus_muscle::HillMuscle;
-use digitus_path::{PathError, PathState, PointKind, tendon_point};
+use digitus_path::{PathError, PathState, PointKind};
 
 /// A model as written in a file: names and plain values.
 #[derive(Clone, Debug, PartialEq)]
@@ -40,10 +41,13 @@ pub struct CompiledModel {
     pub muscles: Vec<MusclePath>,
     passive: PassiveForces,
     muscle_passive: Vec<MusclePassiveForces>,
+    /// The muscles' obstacle frames, each distinct one once.
+    pub(crate) frame_plan: FramePlan,
 }
 
-/// Length and moment arms of one muscle at one posture.
-#[derive(Clone, Debug)]
+/// Length and moment arms of one muscle at one posture (`Default`: empty,
+/// to evaluate into).
+#[derive(Clone, Debug, Default)]
 pub struct MuscleGeometry {
     /// Muscle-tendon length L [m].
     pub length: Real,
@@ -146,12 +150,14 @@ impl Model {
                 mu.path.obstacles.clear();
             }
         }
+        let frame_plan = FramePlan::new(muscles.iter().map(|m| &m.path));
         let mut compiled = CompiledModel {
             skeleton,
             gravity,
             muscles,
             passive,
             muscle_passive: Vec::new(),
+            frame_plan,
         };
         // muscle passive forces need the compiled paths (and, for the
         // single-joint replacement, their torques sampled over each joint)
@@ -481,38 +487,9 @@ impl CompiledModel {
         poses: &Poses,
         origin_slides: bool,
     ) -> Result<Vec<MuscleGeometry>, PathError> {
-        let n = self.muscles.len();
-        let mut out: Vec<MuscleGeometry> = Vec::with_capacity(n);
-        // hosts evaluated before their turn, for a muscle listed before them
-        let mut ahead: Vec<(usize, MuscleGeometry)> = Vec::new();
-        for m in 0..n {
-            if let Some(k) = ahead.iter().position(|(i, _)| *i == m) {
-                out.push(ahead.swap_remove(k).1);
-                continue;
-            }
-            let g = match self.muscles[m].origin_on {
-                // a host that originates on a tendon itself is evaluated
-                // from its own origin point, as muscle_geometry does
-                Some((host, distal)) if self.muscles[host].origin_on.is_none() => {
-                    if host > m && !ahead.iter().any(|(i, _)| *i == host) {
-                        let h = self.muscle_geometry_with(poses, host, origin_slides)?;
-                        ahead.push((host, h));
-                    }
-                    let hs = match out.get(host) {
-                        Some(h) => &h.state,
-                        None => ahead
-                            .iter()
-                            .find(|(i, _)| *i == host)
-                            .map(|(_, h)| &h.state)
-                            .unwrap_or_else(|| unreachable!("the host is evaluated")),
-                    };
-                    self.tendon_origin_geometry(poses, m, host, distal, hs, origin_slides)?
-                }
-                _ => self.muscle_geometry_with(poses, m, origin_slides)?,
-            };
-            out.push(g);
-        }
-        Ok(out)
+        let mut buffers = GeometryBuffers::default();
+        self.geometries_into(poses, &mut buffers, origin_slides)?;
+        Ok(buffers.into_geometries())
     }
 
     fn muscle_geometry_with(
@@ -521,39 +498,23 @@ impl CompiledModel {
         m: usize,
         origin_slides: bool,
     ) -> Result<MuscleGeometry, PathError> {
-        let sk = &self.skeleton;
-        let mp = &self.muscles[m];
-        match mp.origin_on {
-            None => {
-                let state = mp.path.evaluate(sk, poses, None)?;
-                let grad = mp.path.length_gradient(sk, poses, &state);
-                Ok(geometry(state, grad))
-            }
+        let mut g = MuscleGeometry::default();
+        match self.muscles[m].origin_on {
+            None => self.plain_geometry_into(poses, m, None, &mut g)?,
             Some((host, distal)) => {
-                let hs = self.muscles[host].path.evaluate(sk, poses, None)?;
-                self.tendon_origin_geometry(poses, m, host, distal, &hs, origin_slides)
+                let hs = self.muscles[host]
+                    .path
+                    .evaluate(&self.skeleton, poses, None)?;
+                self.tendon_origin_geometry_into(
+                    poses,
+                    (m, None),
+                    (host, distal, &hs),
+                    origin_slides,
+                    &mut g,
+                )?;
             }
         }
-    }
-
-    /// The geometry of muscle `m`, which originates on the tendon of
-    /// `host` at `distal` [m] from its insertion, given the host's state.
-    fn tendon_origin_geometry(
-        &self,
-        poses: &Poses,
-        m: usize,
-        host: usize,
-        distal: Real,
-        host_state: &PathState,
-        origin_slides: bool,
-    ) -> Result<MuscleGeometry, PathError> {
-        let sk = &self.skeleton;
-        let path = &self.muscles[m].path;
-        let tp = tendon_point(&self.muscles[host].path, sk, poses, host_state, distal)?;
-        let state = path.evaluate_from(sk, poses, Some(tp.position), None)?;
-        let jacobian = origin_slides.then_some(&tp.jacobian);
-        let grad = path.length_gradient_from(sk, poses, &state, jacobian);
-        Ok(geometry(state, grad))
+        Ok(g)
     }
 
     /// The free coordinates muscle `m` crosses: those of the joints between
@@ -606,18 +567,6 @@ impl CompiledModel {
         self.skeleton
             .coordinate(name)
             .ok_or_else(|| unknown("coordinate", name, names))
-    }
-}
-
-/// A muscle's geometry from its evaluated path and length gradient ∂L/∂q.
-fn geometry(state: PathState, mut grad: Vec<Real>) -> MuscleGeometry {
-    for g in &mut grad {
-        *g = -*g;
-    }
-    MuscleGeometry {
-        length: state.length,
-        moment_arms: grad,
-        state,
     }
 }
 
@@ -682,25 +631,41 @@ mod tests {
     }
 
     /// All muscles at once are each muscle on its own, bit for bit (the
-    /// lumbricals reuse their host's path), with the origins on tendons
-    /// sliding and held, with wrapping and without.
+    /// lumbricals reuse their host's path, the obstacles share their world
+    /// frames), with the origins on tendons sliding and held, with wrapping
+    /// and without, allocating and into buffers kept across postures and
+    /// models; also for a compiled model whose muscles changed after
+    /// compiling (wraps removed from some: their frames are not shared).
     #[test]
     fn all_muscles_at_once_equal_one_at_a_time() {
         let wrap = hand::default_hand();
         let mut via = wrap.clone();
         via.set_enabled("wrapping", false)
             .unwrap_or_else(|e| panic!("{e}"));
-        for m in [wrap, via] {
-            let c = m.compile().unwrap_or_else(|e| panic!("{e}"));
+        let mut changed = wrap.compile().unwrap_or_else(|e| panic!("{e}"));
+        for mp in changed.muscles.iter_mut().step_by(3) {
+            mp.path.obstacles.pop();
+        }
+        let compiled = [wrap, via].map(|m| m.compile().unwrap_or_else(|e| panic!("{e}")));
+        let mut buffers = GeometryBuffers::default();
+        for c in compiled.iter().chain([&changed]) {
             assert!(c.muscles.iter().any(|mp| mp.origin_on.is_some()));
             let sk = &c.skeleton;
             for q in random_postures(sk, 20, 5) {
                 let poses = sk.poses(&q).unwrap_or_else(|e| panic!("{e}"));
                 let one = |m| c.muscle_geometry(&poses, m);
                 let held = |m| c.muscle_geometry_origin_held(&poses, m);
+                let into = c
+                    .muscles_geometry_into(&poses, &mut buffers)
+                    .map(|g| g.to_vec());
+                let held_into = c
+                    .muscles_geometry_origin_held_into(&poses, &mut buffers)
+                    .map(|g| g.to_vec());
                 for (all, each) in [
                     (c.muscles_geometry(&poses), &one as &dyn Fn(usize) -> _),
                     (c.muscles_geometry_origin_held(&poses), &held),
+                    (into, &one),
+                    (held_into, &held),
                 ] {
                     // the first failure in the model's order, or all
                     let expected: Result<Vec<_>, _> = (0..c.muscles.len()).map(each).collect();
