@@ -22,7 +22,9 @@
 //! and the same Δz.
 
 use super::sphere::{Vec2, check_inputs, circle_wrap, cross2, hint_sense, straight};
-use super::{End, Wrap, WrapError, WrapQuery, check_outside, closest_parameter};
+use super::{
+    End, Wrap, WrapError, WrapQuery, check_outside_squared, closest_parameter, root_at_least,
+};
 use crate::shape::CapsuleSurface;
 use digitus_math::{Real, Vec3};
 
@@ -104,20 +106,23 @@ pub(super) fn wrap_cylinder_checked(
 fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let (a, b) = (q.a, q.b);
     let (a2, b2) = (Vec2::new(a.x, a.y), Vec2::new(b.x, b.y));
-    check_outside([(a2.norm(), End::A), (b2.norm(), End::B)], r)?;
+    check_outside_squared(
+        [(a2.norm_squared(), End::A), (b2.norm_squared(), End::B)],
+        r,
+    )?;
     let d2 = b2 - a2;
     let dd = d2.norm_squared();
-    let t = closest_parameter(&a2, &d2);
-    let closest = a + (b - a) * t;
+    // the point of the segment closest to the axis, for a straight answer
+    let closest = || a + (b - a) * closest_parameter(&a2, &d2);
     if dd == 0.0 {
-        return Ok(straight(&a, &b, closest));
+        return Ok(straight(&a, &b, closest()));
     }
     let near = if cross2(&a2, &b2) >= 0.0 { 1.0 } else { -1.0 };
     let h2 = q.hint.map(|h| Vec2::new(h.x, h.y));
     let sense = hint_sense(&a2, &b2, h2.as_ref(), near);
     let cw = circle_wrap(r, &a2, &b2, sense);
     if cw.theta <= 0.0 {
-        return Ok(straight(&a, &b, closest));
+        return Ok(straight(&a, &b, closest()));
     }
     let arc = r * cw.theta;
     let l2 = cw.la + arc + cw.lb;
@@ -139,15 +144,16 @@ fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
 fn capsule(r: Real, h: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let (a, b) = (q.a, q.b);
     let axis = |p: &Vec3| Vec3::new(0.0, 0.0, p.z.clamp(-h, h));
-    for (p, end) in [(&a, End::A), (&b, End::B)] {
-        let d = (p - axis(p)).norm();
-        if d < r {
-            return Err(WrapError::EndpointInside { end, depth: r - d });
-        }
-    }
+    check_outside_squared(
+        [
+            ((a - axis(&a)).norm_squared(), End::A),
+            ((b - axis(&b)).norm_squared(), End::B),
+        ],
+        r,
+    )?;
     let (on_path, on_axis) =
         closest_segment_points(&a, &b, &Vec3::new(0.0, 0.0, -h), &Vec3::new(0.0, 0.0, h));
-    if (on_path - on_axis).norm() >= r {
+    if root_at_least((on_path - on_axis).norm_squared(), r) {
         return Ok(straight(&a, &b, on_path));
     }
     // the infinite cylinder's result is returned as it is (not taken

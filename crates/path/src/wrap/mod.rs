@@ -209,6 +209,54 @@ pub(crate) fn check_outside(dist: [(Real, End); 2], r: Real) -> Result<(), WrapE
     Ok(())
 }
 
+/// [`check_outside`] of the distances √x for squared distances x [m²]
+/// (the same outcome and depth, the root taken only when needed).
+pub(crate) fn check_outside_squared(squared: [(Real, End); 2], r: Real) -> Result<(), WrapError> {
+    for (x, end) in squared {
+        if root_below(x, r) {
+            return check_outside([(x.sqrt(), end); 2], r);
+        }
+    }
+    Ok(())
+}
+
+/// Relative margin about r² outside which `root_below` and
+/// `root_at_least` decide without the root: far above the rounding of x,
+/// r² and the root (a few 2⁻⁵³).
+const ROOT_MARGIN: Real = 1e-9;
+
+/// r² with the margins, if the comparison can go without the root (r² a
+/// normal number well inside the range).
+#[inline]
+fn square_bounds(r: Real) -> Option<(Real, Real)> {
+    let rr = r * r;
+    (1e-290..=1e290)
+        .contains(&rr)
+        .then_some((rr * (1.0 - ROOT_MARGIN), rr * (1.0 + ROOT_MARGIN)))
+}
+
+/// `x.sqrt() < r`, exactly, for a squared distance x [m²] and a radius r
+/// [m]: decided from x against r² (1 ∓ 10⁻⁹) where that is certain,
+/// otherwise by the root (as for x = NaN).
+#[inline]
+pub(crate) fn root_below(x: Real, r: Real) -> bool {
+    match square_bounds(r) {
+        Some((lo, _)) if x < lo => true,
+        Some((_, hi)) if x > hi => false,
+        _ => x.sqrt() < r,
+    }
+}
+
+/// `x.sqrt() >= r`, exactly, as [`root_below`].
+#[inline]
+pub(crate) fn root_at_least(x: Real, r: Real) -> bool {
+    match square_bounds(r) {
+        Some((lo, _)) if x < lo => false,
+        Some((_, hi)) if x > hi => true,
+        _ => x.sqrt() >= r,
+    }
+}
+
 /// Wrap over any shape.
 pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
     if !(q.a.iter().chain(q.b.iter()).all(|x| x.is_finite())
