@@ -282,3 +282,42 @@ pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
         Shape::Ring { radius } => wrap_ring(radius, q),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The squared comparisons decide as the roots do, near r² (to the
+    /// last bits), far from it and for NaN, infinity and extreme radii.
+    #[test]
+    fn squared_comparisons_equal_the_roots() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut cases = vec![
+            (Real::NAN, 1.0),
+            (Real::INFINITY, 1.0),
+            (0.0, 1.0),
+            (1.0, 1.0),
+            (1e300, 1e160),
+            (1e-300, 1e-160),
+        ];
+        for _ in 0..100_000 {
+            let r: Real = 10f64.powf(rng.random_range(-4.0..-1.0));
+            let rr = r * r;
+            let x = match rng.random_range(0..3) {
+                // within a few units in the last place of r²
+                0 => Real::from_bits(
+                    rr.to_bits()
+                        .wrapping_add_signed(rng.random_range(-40i64..=40)),
+                ),
+                1 => rr * (1.0 + rng.random_range(-3e-9..3e-9)),
+                _ => rr * rng.random_range(0.0..4.0),
+            };
+            cases.push((x, r));
+        }
+        for (x, r) in cases {
+            assert_eq!(root_below(x, r), x.sqrt() < r, "{x} {r}");
+            assert_eq!(root_at_least(x, r), x.sqrt() >= r, "{x} {r}");
+        }
+    }
+}
