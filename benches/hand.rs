@@ -9,8 +9,25 @@
 //! length and moment arm from the posture, all wraps from a cold start.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use digitus_model::{GeometryBuffers, hand};
+use digitus_math::Real;
+use digitus_model::{CompiledModel, GeometryBuffers, hand};
 use std::hint::black_box;
+
+/// One iteration: the poses at `q` and every muscle's geometry, into
+/// buffers kept between iterations (memory only, nothing of a posture).
+fn geometry_into<'a>(cm: &'a CompiledModel, q: &'a [Real]) -> impl FnMut() + 'a {
+    let s = &cm.skeleton;
+    let mut poses = s.poses(q).unwrap_or_else(|e| panic!("{e}"));
+    let mut buffers = GeometryBuffers::default();
+    move || {
+        s.poses_into(black_box(q), &mut poses)
+            .unwrap_or_else(|e| panic!("{e}"));
+        black_box(
+            cm.muscles_geometry_into(&poses, &mut buffers)
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
+    }
+}
 
 fn bench(c: &mut Criterion) {
     let wrap_model = hand::default_hand();
@@ -31,18 +48,7 @@ fn bench(c: &mut Criterion) {
         ] {
             q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
         }
-        let mut poses = s.poses(&q).unwrap_or_else(|e| panic!("{e}"));
-        let mut buffers = GeometryBuffers::default();
-        g.bench_function(name, |b| {
-            b.iter(|| {
-                s.poses_into(black_box(&q), &mut poses)
-                    .unwrap_or_else(|e| panic!("{e}"));
-                black_box(
-                    cm.muscles_geometry_into(&poses, &mut buffers)
-                        .unwrap_or_else(|e| panic!("{e}")),
-                );
-            })
-        });
+        g.bench_function(name, |b| b.iter(geometry_into(&cm, &q)));
         // the same with fresh output (poses, geometries) every time
         g.bench_function(format!("{name}_allocating"), |b| {
             b.iter(|| {
@@ -79,17 +85,8 @@ fn bench(c: &mut Criterion) {
     ] {
         q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
     }
-    let mut poses = s.poses(&q).unwrap_or_else(|e| panic!("{e}"));
-    let mut buffers = GeometryBuffers::default();
     g.bench_function("wrapping_wrist_extended", |b| {
-        b.iter(|| {
-            s.poses_into(black_box(&q), &mut poses)
-                .unwrap_or_else(|e| panic!("{e}"));
-            black_box(
-                cm.muscles_geometry_into(&poses, &mut buffers)
-                    .unwrap_or_else(|e| panic!("{e}")),
-            );
-        })
+        b.iter(geometry_into(&cm, &q))
     });
     g.finish();
     c.bench_function("validation_run", |b| {
