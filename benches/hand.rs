@@ -1,13 +1,33 @@
 //! The default hand's muscles (issue 7): every muscle's length and all its
 //! moment arms at one posture (forward kinematics included, all muscles at
-//! once by `muscles_geometry`, and one at a time), with wrapping and, as the
-//! baseline in the same process, via points only (seed 003's VIA
-//! configuration), and with the wrist extended (the long flexors on their
-//! carpal ellipsoid); and the whole moment-arm validation run.
+//! once by `muscles_geometry_into` with buffers kept between iterations,
+//! by the allocating `muscles_geometry`, and one at a time), with wrapping
+//! and, as the baseline in the same process, via points only (seed 003's
+//! VIA configuration), and with the wrist extended (the long flexors on
+//! their carpal ellipsoid); and the whole moment-arm validation run. The
+//! buffers keep memory only: every iteration computes the poses and every
+//! length and moment arm from the posture, all wraps from a cold start.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use digitus_model::hand;
+use digitus_math::Real;
+use digitus_model::{CompiledModel, GeometryBuffers, hand};
 use std::hint::black_box;
+
+/// One iteration: the poses at `q` and every muscle's geometry, into
+/// buffers kept between iterations (memory only, nothing of a posture).
+fn geometry_into<'a>(cm: &'a CompiledModel, q: &'a [Real]) -> impl FnMut() + 'a {
+    let s = &cm.skeleton;
+    let mut poses = s.poses(q).unwrap_or_else(|e| panic!("{e}"));
+    let mut buffers = GeometryBuffers::default();
+    move || {
+        s.poses_into(black_box(q), &mut poses)
+            .unwrap_or_else(|e| panic!("{e}"));
+        black_box(
+            cm.muscles_geometry_into(&poses, &mut buffers)
+                .unwrap_or_else(|e| panic!("{e}")),
+        );
+    }
+}
 
 fn bench(c: &mut Criterion) {
     let wrap_model = hand::default_hand();
@@ -28,7 +48,9 @@ fn bench(c: &mut Criterion) {
         ] {
             q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
         }
-        g.bench_function(name, |b| {
+        g.bench_function(name, |b| b.iter(geometry_into(&cm, &q)));
+        // the same with fresh output (poses, geometries) every time
+        g.bench_function(format!("{name}_allocating"), |b| {
             b.iter(|| {
                 let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
                 black_box(
@@ -64,13 +86,7 @@ fn bench(c: &mut Criterion) {
         q[s.coordinate(n).unwrap_or_else(|| panic!("{n}")).index()] = v;
     }
     g.bench_function("wrapping_wrist_extended", |b| {
-        b.iter(|| {
-            let poses = s.poses(black_box(&q)).unwrap_or_else(|e| panic!("{e}"));
-            black_box(
-                cm.muscles_geometry(&poses)
-                    .unwrap_or_else(|e| panic!("{e}")),
-            )
-        })
+        b.iter(geometry_into(&cm, &q))
     });
     g.finish();
     c.bench_function("validation_run", |b| {

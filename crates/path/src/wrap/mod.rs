@@ -209,6 +209,54 @@ pub(crate) fn check_outside(dist: [(Real, End); 2], r: Real) -> Result<(), WrapE
     Ok(())
 }
 
+/// [`check_outside`] of the distances √x for squared distances x [m²]
+/// (the same outcome and depth, the root taken only when needed).
+pub(crate) fn check_outside_squared(squared: [(Real, End); 2], r: Real) -> Result<(), WrapError> {
+    for (x, end) in squared {
+        if root_below(x, r) {
+            return check_outside([(x.sqrt(), end); 2], r);
+        }
+    }
+    Ok(())
+}
+
+/// Relative margin about r² outside which `root_below` and
+/// `root_at_least` decide without the root: far above the rounding of x,
+/// r² and the root (a few 2⁻⁵³).
+const ROOT_MARGIN: Real = 1e-9;
+
+/// r² with the margins, if the comparison can go without the root (r² a
+/// normal number well inside the range).
+#[inline]
+fn square_bounds(r: Real) -> Option<(Real, Real)> {
+    let rr = r * r;
+    (1e-290..=1e290)
+        .contains(&rr)
+        .then_some((rr * (1.0 - ROOT_MARGIN), rr * (1.0 + ROOT_MARGIN)))
+}
+
+/// `x.sqrt() < r`, exactly, for a squared distance x [m²] and a radius r
+/// [m]: decided from x against r² (1 ∓ 10⁻⁹) where that is certain,
+/// otherwise by the root (as for x = NaN).
+#[inline]
+pub(crate) fn root_below(x: Real, r: Real) -> bool {
+    match square_bounds(r) {
+        Some((lo, _)) if x < lo => true,
+        Some((_, hi)) if x > hi => false,
+        _ => x.sqrt() < r,
+    }
+}
+
+/// `x.sqrt() >= r`, exactly, as [`root_below`].
+#[inline]
+pub(crate) fn root_at_least(x: Real, r: Real) -> bool {
+    match square_bounds(r) {
+        Some((lo, _)) if x < lo => false,
+        Some((_, hi)) if x > hi => true,
+        _ => x.sqrt() >= r,
+    }
+}
+
 /// Wrap over any shape.
 pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
     if !(q.a.iter().chain(q.b.iter()).all(|x| x.is_finite())
@@ -216,7 +264,9 @@ pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
     {
         return Err(WrapError::NonFinite);
     }
-    shape.check().map_err(WrapError::InvalidShape)?;
+    if !shape.is_valid() {
+        shape.check().map_err(WrapError::InvalidShape)?;
+    }
     match *shape {
         Shape::Sphere { radius } => wrap_sphere(radius, q),
         Shape::Cylinder {
@@ -230,5 +280,44 @@ pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
             through,
         } => wrap_torus(ring_radius, tube_radius, through, q),
         Shape::Ring { radius } => wrap_ring(radius, q),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The squared comparisons decide as the roots do, near r² (to the
+    /// last bits), far from it and for NaN, infinity and extreme radii.
+    #[test]
+    fn squared_comparisons_equal_the_roots() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut cases = vec![
+            (Real::NAN, 1.0),
+            (Real::INFINITY, 1.0),
+            (0.0, 1.0),
+            (1.0, 1.0),
+            (1e300, 1e160),
+            (1e-300, 1e-160),
+        ];
+        for _ in 0..100_000 {
+            let r: Real = 10f64.powf(rng.random_range(-4.0..-1.0));
+            let rr = r * r;
+            let x = match rng.random_range(0..3) {
+                // within a few units in the last place of r²
+                0 => Real::from_bits(
+                    rr.to_bits()
+                        .wrapping_add_signed(rng.random_range(-40i64..=40)),
+                ),
+                1 => rr * (1.0 + rng.random_range(-3e-9..3e-9)),
+                _ => rr * rng.random_range(0.0..4.0),
+            };
+            cases.push((x, r));
+        }
+        for (x, r) in cases {
+            assert_eq!(root_below(x, r), x.sqrt() < r, "{x} {r}");
+            assert_eq!(root_at_least(x, r), x.sqrt() >= r, "{x} {r}");
+        }
     }
 }
