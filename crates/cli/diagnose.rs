@@ -1165,21 +1165,14 @@ pub fn diagnose(model: &Model, data: &Path, out: &Path, auto: bool) -> Result<Re
         std::fs::create_dir_all(out)
             .map_err(|e| anyhow!("{}: cannot create the folder: {e}", out.display()))?;
         let after = out.join("model-after.toml");
-        // the last fit's values written in: every mechanism it holds at a
-        // non-zero amplitude (those the model had and those added)
-        let held: Vec<usize> = (0..MECHANISMS.len())
-            .filter(|&m| last.baseline.amplitudes[m] != 0.0)
-            .collect();
-        let (after_model, written) =
-            digitus_diagnose::addition::write_fitted(model, &last.baseline, &held)
-                .with_context(ctx)?;
-        digitus_model::file::write(&after_model, &after)?;
+        digitus_model::file::write(&a.model, &after)?;
         messages.push(format!(
             "wrote {} (the final fit's values)",
             after.display()
         ));
         for s in &a.steps {
-            if let Some(w) = written
+            if let Some(w) = a
+                .written
                 .iter()
                 .find(|w| MECHANISMS[w.column] == s.added && w.note.starts_with("not written"))
             {

@@ -18,7 +18,7 @@
 //! than its mechanism's prior range (an offset: whose SD is nearly its
 //! prior's) is reported as not determined by the data.
 
-use crate::diagnose::{Data, DiagnoseError, Fitted, OFFSET_PRIOR_SD, trial_runs};
+use crate::diagnose::{Data, DiagnoseError, Fitted, OFFSET_PRIOR_SD, noise_model, trial_runs};
 use crate::mechanisms;
 use crate::predict::{Evaluator, MECHANISMS, column, library_name};
 use crate::score;
@@ -35,7 +35,10 @@ const Z95: Real = 1.959_963_984_540_054;
 /// forward-difference step.
 const OFFSET_STEP: Real = 0.05 * std::f64::consts::PI / 180.0;
 
-/// Central-difference step of the slack scale (dimensionless).
+/// Central-difference step of the slack scale (dimensionless): 1e-4, a
+/// fifth of the diagnosis' golden-section tolerance on it (5e-4), so the
+/// derivative is taken within the fit's own resolution, and far above the
+/// rounding of a tendon force.
 const SLACK_STEP: Real = 1e-4;
 
 /// One fitted parameter.
@@ -190,7 +193,8 @@ pub fn add(
 }
 
 /// A written amplitude within this of 1 has settled (relative): 1e-3, a
-/// tenth of a typical standard error.
+/// twentieth of the passive-muscle amplitude's standard error on the
+/// bundled example (0.019 of 1.45, docs/cli.md).
 pub const SETTLED: Real = 1e-3;
 
 /// Most rounds of fit-and-write.
@@ -274,8 +278,8 @@ fn estimates(
     }
     let n = columns.len();
     // standardised residuals in trial order, whitened by the noise model
-    let order: Vec<usize> = trial_runs(&data.trial).into_iter().flatten().collect();
     let runs = trial_runs(&data.trial);
+    let order: Vec<usize> = runs.iter().flatten().copied().collect();
     let e: Vec<Real> = order
         .iter()
         .map(|&i| (data.y[i] - fit.predictions[i]) / data.sigma[i])
@@ -289,13 +293,7 @@ fn estimates(
             v
         })
         .collect();
-    let mut noise = score::estimate_noise(&by_trial);
-    if !(noise.sd.is_finite() && noise.sd > 0.0) {
-        noise.sd = 1e-6;
-    }
-    if !(noise.tau.is_finite() && noise.tau >= 0.0) {
-        noise.tau = 0.0;
-    }
+    let noise = noise_model(&by_trial);
     let lengths: Vec<usize> = runs.iter().map(|r| r.len()).collect();
     let whitener = score::whiten(&noise, &lengths);
     let ew = whitener.apply(&e);
@@ -470,12 +468,7 @@ pub fn write_fitted(
                     out.mechanisms.push(Mechanism {
                         name: "muscle_passive".into(),
                         enabled: true,
-                        kind: MechanismKind::MusclePassive(MusclePassive {
-                            muscles: Vec::new(),
-                            length_dependent: true,
-                            reference: Vec::new(),
-                            scale: 1.0,
-                        }),
+                        kind: MechanismKind::MusclePassive(MusclePassive::all_muscles()),
                     });
                 }
                 let mut n = 0;

@@ -956,14 +956,7 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
                 .collect()
         })
         .collect();
-    let mut noise = score::estimate_noise(&by_trial);
-    if !(noise.sd.is_finite() && noise.sd > 0.0) {
-        // a perfect fit: the noise is at the SDs' scale or below
-        noise.sd = 1e-6;
-    }
-    if !(noise.tau.is_finite() && noise.tau >= 0.0) {
-        noise.tau = 0.0;
-    }
+    let noise = noise_model(&by_trial);
     let lengths: Vec<usize> = trials.iter().map(|t| t.len()).collect();
     let whitener = score::whiten(&noise, &lengths);
     let order: Vec<usize> = trials.iter().flatten().copied().collect();
@@ -1345,6 +1338,20 @@ fn noise_scale(noise: &score::NoiseModel) -> Real {
     (noise.tau * noise.tau + noise.sd * noise.sd).sqrt()
 }
 
+/// [`score::estimate_noise`] of standardised residuals per trial, usable
+/// for whitening: a perfect fit's zero SD floored at 1e-6 (the noise is at
+/// the SDs' scale or below), an undetermined offset SD taken as 0.
+pub(crate) fn noise_model(by_trial: &[Vec<Real>]) -> score::NoiseModel {
+    let mut noise = score::estimate_noise(by_trial);
+    if !(noise.sd.is_finite() && noise.sd > 0.0) {
+        noise.sd = 1e-6;
+    }
+    if !(noise.tau.is_finite() && noise.tau >= 0.0) {
+        noise.tau = 0.0;
+    }
+    noise
+}
+
 /// Observation indices per trial, in measurement order.
 pub(crate) fn trial_runs(trial: &[usize]) -> Vec<Vec<usize>> {
     let mut ids: Vec<usize> = trial.to_vec();
@@ -1388,9 +1395,15 @@ pub struct Auto {
     pub steps: Vec<Step>,
     /// The last diagnosis (with every addition).
     pub last: Diagnosis,
-    /// The model with the added mechanisms switched on where it has them.
+    /// The model with the last fit's values written in
+    /// ([`addition::write_fitted`](crate::addition::write_fitted) of every
+    /// mechanism the fit holds at a non-zero amplitude: those the model had
+    /// and those added).
     #[serde(skip)]
     pub model: Model,
+    /// What was written of each of those mechanisms.
+    #[serde(skip)]
+    pub written: Vec<crate::addition::Written>,
 }
 
 /// Diagnose `model` against `set`, add what is missing, and repeat.
@@ -1404,16 +1417,12 @@ pub fn auto(
     let first = diagnose_data(&Data::new(&evaluator, set)?, options)?;
     let mut last = first.clone();
     let mut steps = Vec::new();
-    let mut out = model.clone();
     while steps.len() < max_steps {
         let Verdict::Missing { mechanism, .. } = &last.verdict else {
             break;
         };
         let mechanism = mechanism.clone();
         evaluator.include(&mechanism)?;
-        if let Some(m) = out.mechanisms.iter_mut().find(|m| m.name == mechanism) {
-            m.enabled = true;
-        }
         let next = diagnose_data(&Data::new(&evaluator, set)?, options)?;
         steps.push(Step {
             added: mechanism,
@@ -1425,11 +1434,16 @@ pub fn auto(
         });
         last = next;
     }
+    let held: Vec<usize> = (0..MECHANISMS.len())
+        .filter(|&m| last.baseline.amplitudes[m] != 0.0)
+        .collect();
+    let (out, written) = crate::addition::write_fitted(model, &last.baseline, &held)?;
     Ok(Auto {
         first,
         steps,
         last,
         model: out,
+        written,
     })
 }
 

@@ -229,12 +229,7 @@ impl Evaluator {
             with_passive.mechanisms.push(digitus_model::Mechanism {
                 name: "muscle_passive".into(),
                 enabled: true,
-                kind: MechanismKind::MusclePassive(MusclePassive {
-                    muscles: Vec::new(),
-                    length_dependent: true,
-                    reference: Vec::new(),
-                    scale: 1.0,
-                }),
+                kind: MechanismKind::MusclePassive(MusclePassive::all_muscles()),
             });
         }
         let any_hill = model.muscles.iter().any(|m| m.hill.is_some());

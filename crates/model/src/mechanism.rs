@@ -191,6 +191,19 @@ pub struct MusclePassive {
     pub scale: Real,
 }
 
+impl MusclePassive {
+    /// Every muscle with a Hill model digitus computes, length dependent,
+    /// unscaled: what an OpenSim model's muscles always do.
+    pub fn all_muscles() -> Self {
+        Self {
+            muscles: Vec::new(),
+            length_dependent: true,
+            reference: Vec::new(),
+            scale: 1.0,
+        }
+    }
+}
+
 /// Whether muscle paths wrap over their obstacles: seed 003's WRAP versus
 /// VIA switch (Engelhardt et al. 2020: the AnyBody detailed hand runs its
 /// muscles over wrapping obstacles, WRAP, or over via points only, VIA).

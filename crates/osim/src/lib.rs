@@ -587,12 +587,7 @@ pub fn import(source: &str, file: Option<&Path>) -> Result<Import, OsimError> {
         mechanisms.push(Mechanism {
             name: "osim_muscle_passive".into(),
             enabled: true,
-            kind: MechanismKind::MusclePassive(digitus_model::MusclePassive {
-                muscles: Vec::new(),
-                length_dependent: true,
-                reference: Vec::new(),
-                scale: 1.0,
-            }),
+            kind: MechanismKind::MusclePassive(digitus_model::MusclePassive::all_muscles()),
         });
     }
     let mut model = Model {
