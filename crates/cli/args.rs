@@ -278,7 +278,8 @@ pub enum Command {
         /// at wrist 0 deg, three orientations), one-orientation (MCP torques
         /// at wrist 0 deg, pronated), abduction (MCP abduction sweeps of
         /// fingers 2-5, pronated and supinated), moment-arms (index muscles
-        /// over MCP, PIP, DIP sweeps).
+        /// over MCP, PIP, DIP sweeps), tenodesis (time series of the relaxed
+        /// index MCP under wrist sweeps and a release).
         #[arg(long, value_enum)]
         experiment: ExperimentArg,
         /// The hidden mechanism (one the design can hide: see `digitus
@@ -423,6 +424,11 @@ pub enum ExperimentArg {
     /// Moment arms of the index muscles over 9 steps of the MCP, PIP and
     /// DIP ranges.
     MomentArms,
+    /// Time series of the relaxed index MCP (PIP and DIP splinted), 100 Hz,
+    /// palm down and up: the wrist swept from 40 deg flexion to 40 deg
+    /// extension in 2 s and in 0.5 s, and the MCP released from 60 deg
+    /// (686 samples; simulated, so slower to diagnose).
+    Tenodesis,
 }
 
 /// `digitus study ...`
@@ -444,6 +450,11 @@ pub enum StudyCommand {
         /// Seed of the first replicate.
         #[arg(long, value_name = "S", default_value_t = 1)]
         seed: u64,
+        /// Add the tenodesis time-series scenarios (passive muscle forces,
+        /// gravity, joint damping and nothing hidden; simulated, about a
+        /// minute per replicate on one core).
+        #[arg(long)]
+        time_series: bool,
         /// The model.
         #[command(flatten)]
         model: ModelArg,

@@ -227,6 +227,7 @@ fn experiment_flag(e: ExperimentArg) -> &'static str {
         ExperimentArg::OneOrientation => "one-orientation",
         ExperimentArg::Abduction => "abduction",
         ExperimentArg::MomentArms => "moment-arms",
+        ExperimentArg::Tenodesis => "tenodesis",
     }
 }
 
@@ -383,9 +384,10 @@ pub fn synth(
     let n = Noise::default();
     let _ = writeln!(
         text,
-        "  noise: total SD {} N m (torques), {} mm (moment arms); {:.0} % of the variance a per-trial offset, AR(1) ρ = {}, {:.0} % outliers",
+        "  noise: total SD {} N m (torques), {} mm (moment arms), {}° (joint angles); {:.0} % of the variance a per-trial offset, AR(1) ρ = {}, {:.0} % outliers",
         n.torque_sd,
         n.moment_arm_sd * 1e3,
+        n.angle_sd.to_degrees(),
         100.0 * n.offset_share,
         n.rho,
         100.0 * n.outliers
@@ -1616,7 +1618,12 @@ fn criteria(s: &Summary) -> Vec<Criterion> {
 }
 
 /// `digitus study hidden-effects`.
-pub fn study_hidden_effects(model: &Model, replicates: usize, seed: u64) -> Result<Report> {
+pub fn study_hidden_effects(
+    model: &Model,
+    replicates: usize,
+    seed: u64,
+    time_series: bool,
+) -> Result<Report> {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     use std::io::IsTerminal;
     if replicates == 0 {
@@ -1635,10 +1642,14 @@ pub fn study_hidden_effects(model: &Model, replicates: usize, seed: u64) -> Resu
     );
     let start = std::time::Instant::now();
     let progress = |done: usize, _total: usize| bar.set_position(done as u64);
-    let s = study::study(model, replicates, seed, &progress).context("the hidden-effects study")?;
+    let mut scen = study::scenarios();
+    if time_series {
+        scen.extend(study::series_scenarios());
+    }
+    let s = study::study(model, &scen, replicates, seed, &progress)
+        .context("the hidden-effects study")?;
     bar.finish_and_clear();
     let wall = start.elapsed().as_secs_f64();
-    let scen = study::scenarios();
     let confounded = |name: &str| {
         scen.iter()
             .find(|x| x.name == name)
@@ -1827,22 +1838,28 @@ mod tests {
             } => forearms.len() * wrist_deg.len() * mcp_deg.len() * torques.len(),
             Experiment::AbductionSweeps { forearms, abd_deg } => forearms.len() * 4 * abd_deg.len(),
             Experiment::MomentArmSweeps { steps } => steps,
+            Experiment::Tenodesis { forearms, rate_hz } => {
+                forearms.len() * ((2.0 + 0.8 + 0.6) * rate_hz) as usize + 3 * forearms.len()
+            }
         };
         assert_eq!(n(ExperimentArg::Grid), 540);
         assert_eq!(n(ExperimentArg::Abduction), 72);
         assert_eq!(n(ExperimentArg::MomentArms), 9);
+        assert_eq!(n(ExperimentArg::Tenodesis), 686);
         for e in [
             ExperimentArg::Grid,
             ExperimentArg::OneWrist,
             ExperimentArg::OneOrientation,
             ExperimentArg::Abduction,
             ExperimentArg::MomentArms,
+            ExperimentArg::Tenodesis,
         ] {
             let name = experiment_flag(e);
             assert!(Experiment::NAMES.contains(&name), "{name}");
             assert!(
                 study::scenarios()
                     .iter()
+                    .chain(&study::series_scenarios())
                     .any(|s| Some(&s.experiment) == Experiment::named(name).as_ref()),
                 "{name} is a study design"
             );

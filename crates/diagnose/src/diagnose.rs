@@ -342,7 +342,9 @@ impl<'a> Data<'a> {
                 .fold(0.0, Real::max);
             a = a_new;
             offsets = off_new;
-            if moved < OFFSET_SETTLED || round == 6 {
+            // (time series: one round, re-linearised by the caller with the
+            // amplitudes, Self::fitted_with_shape_linear)
+            if moved < OFFSET_SETTLED || round == 6 || self.design.has_series() {
                 return Ok((a, offsets, lin));
             }
             previous = Some(lin);
@@ -382,9 +384,118 @@ impl<'a> Data<'a> {
             .map(|(f, _)| f)
     }
 
-    /// [`Self::fitted`] with the final linearisation (on the
-    /// data at the fitted shape).
+    /// [`Self::fitted`] with the final linearisation (on the data at the
+    /// fitted shape). Time series are nonlinear in the amplitudes: their
+    /// fit is repeated on the data linearised at the last fit's amplitudes
+    /// and slack scale (Gauss-Newton's outer iteration) until these move
+    /// less than [`SERIES_SETTLED`], at most [`SERIES_ROUNDS`] times.
     fn fitted_with_shape_linear(
+        &self,
+        free: &[usize],
+        folds: usize,
+        start: Option<(&[Real], Linear)>,
+    ) -> Result<(Fitted, Linear), DiagnoseError> {
+        let (mut fit, mut lin) = self.fitted_at_point(free, folds, start)?;
+        if !self.design.has_series() {
+            return Ok((fit, lin));
+        }
+        let simulated = simulated_columns();
+        // the data at the linearisation point (these data to begin with)
+        let mut here: Option<Data> = None;
+        for _ in 0..SERIES_ROUNDS {
+            let current = here.as_ref().unwrap_or(self);
+            let moved = simulated
+                .iter()
+                .map(|&m| (fit.amplitudes[m] - lin.point[m]).abs())
+                .fold((fit.slack - lin.slack).abs(), Real::max);
+            if moved < SERIES_SETTLED
+                && distance(&fit.offsets, &lin.offsets) < SERIES_OFFSETS_SETTLED
+            {
+                break;
+            }
+            // damped: the step from the point towards the linearised fit,
+            // halved until the simulated cost falls
+            let cost_here = current.cost(
+                &lin.predict(current, &lin.point, &lin.offsets),
+                &lin.offsets,
+            );
+            let mut step = 1.0;
+            let mut accepted = None;
+            for _ in 0..SERIES_HALVINGS {
+                let towards = |from: &[Real], to: &[Real]| -> Vec<Real> {
+                    from.iter()
+                        .zip(to)
+                        .map(|(x, y)| x + step * (y - x))
+                        .collect()
+                };
+                let a: Vec<Real> = towards(&lin.point, &fit.amplitudes)
+                    .into_iter()
+                    .map(|x| x.max(0.0))
+                    .collect();
+                let offsets = towards(&lin.offsets, &fit.offsets);
+                let slack = lin.slack + step * (fit.slack - lin.slack);
+                let trial = self.at_point(slack, &a)?;
+                let p = trial.simulated(&lin, &a, &offsets)?;
+                if trial.cost(&p, &offsets) < cost_here {
+                    accepted = Some((trial, a, offsets));
+                    break;
+                }
+                step *= 0.5;
+            }
+            let Some((data, a, offsets)) = accepted else {
+                // no descent along the step: the point is the fit
+                let (a, offsets) = (lin.point.clone(), lin.offsets.clone());
+                fit = current.score_fit(free, folds, a, offsets, &lin)?;
+                break;
+            };
+            let need = needed(self.evaluator, free, &a);
+            let again = Linear::at(&data, &offsets, &need)?;
+            (fit, lin) = data.fitted_at_point(free, folds, Some((&a, again)))?;
+            here = Some(data);
+        }
+        Ok((fit, lin))
+    }
+
+    /// Predictions at amplitudes `a` and offsets: the static rows from the
+    /// linearisation `lin`, the time series simulated at these data's point
+    /// (which must be `a`).
+    fn simulated(
+        &self,
+        lin: &Linear,
+        a: &[Real],
+        offsets: &[Real],
+    ) -> Result<Vec<Real>, DiagnoseError> {
+        let mut p = lin.predict(self, a, offsets);
+        for (row, v) in self.evaluator.series_predictions(&self.design, offsets)? {
+            p[row] = v;
+        }
+        Ok(p)
+    }
+
+    /// The robust cost of predictions `p` with offsets `offsets`: Huber's
+    /// loss of the standardised residuals ([`score::HUBER_C`] σ) plus the
+    /// offsets' prior.
+    fn cost(&self, p: &[Real], offsets: &[Real]) -> Real {
+        let c = score::HUBER_C;
+        let huber = |u: Real| {
+            if u.abs() <= c {
+                0.5 * u * u
+            } else {
+                c * u.abs() - 0.5 * c * c
+            }
+        };
+        let data: Real = (0..p.len())
+            .map(|i| huber((self.y[i] - p[i]) / self.sigma[i]))
+            .sum();
+        data + offsets
+            .iter()
+            .map(|o| 0.5 * (o / OFFSET_PRIOR_SD).powi(2))
+            .sum::<Real>()
+    }
+
+    /// [`Self::fitted_with_shape_linear`] with the time series linearised
+    /// at these data's point.
+    fn fitted_at_point(
         &self,
         free: &[usize],
         folds: usize,
@@ -418,8 +529,15 @@ impl<'a> Data<'a> {
 
     /// The same data with the passive muscle forces' slack scale `slack`.
     pub fn with_slack(&self, slack: Real) -> Result<Data<'a>, DiagnoseError> {
+        self.at_point(slack, &self.design.series_at)
+    }
+
+    /// The same data with the slack scale `slack` and the time series
+    /// linearised at the amplitudes `a`.
+    pub fn at_point(&self, slack: Real, a: &[Real]) -> Result<Data<'a>, DiagnoseError> {
         let mut design = self.design.clone();
         self.evaluator.set_slack(&mut design, slack)?;
+        self.evaluator.set_series_point(&mut design, a);
         Ok(Data {
             evaluator: self.evaluator,
             design,
@@ -491,6 +609,10 @@ impl<'a> Data<'a> {
 /// and their derivatives (forward differences, 0.05°).
 #[derive(Clone)]
 struct Linear {
+    /// The time series' linearisation point and the slack scale of the
+    /// data it was taken on.
+    point: Vec<Real>,
+    slack: Real,
     offsets: Vec<Real>,
     /// Where the derivatives `dc` were taken.
     derivatives_at: Vec<Real>,
@@ -533,6 +655,30 @@ pub const OFFSET_PRIOR_SD: Real = 5.0 * std::f64::consts::PI / 180.0;
 /// below any noise.
 pub const OFFSET_SETTLED: Real = 3e-4;
 
+/// Time series' fits have settled when their amplitudes and slack scale
+/// moved less than this from where they were linearised: 0.01 of the
+/// nominal amplitude, a tenth of the smallest interval the study reports.
+pub const SERIES_SETTLED: Real = 0.01;
+
+/// Time series' fits have settled when their offsets moved less than this
+/// from where they were linearised [rad]: 0.25°, whose second-order error
+/// in a simulated angle is far below a goniometer's 0.5°.
+pub const SERIES_OFFSETS_SETTLED: Real = 0.25 * std::f64::consts::PI / 180.0;
+
+/// At most this many halvings of a time series' step.
+pub const SERIES_HALVINGS: usize = 4;
+
+/// The columns of [`MECHANISMS`] a time series' simulation varies.
+fn simulated_columns() -> Vec<usize> {
+    crate::series::SIMULATED
+        .iter()
+        .filter_map(|n| column(n))
+        .collect()
+}
+
+/// At most this many re-linearisations of a time series' fit.
+pub const SERIES_ROUNDS: usize = 5;
+
 /// How far from where they were taken the offsets' derivatives are
 /// reused [rad]: 1°.
 pub const DERIVATIVES_VALID: Real = 1.0 * std::f64::consts::PI / 180.0;
@@ -566,6 +712,8 @@ impl Linear {
         need: &[bool],
     ) -> Result<Self, DiagnoseError> {
         let mut lin = Self {
+            point: data.design.series_at.clone(),
+            slack: data.design.slack,
             offsets: offsets.to_vec(),
             derivatives_at: offsets.to_vec(),
             base: Some(c.clone()),
@@ -660,6 +808,8 @@ impl Linear {
     /// derivatives kept.
     fn for_data(&self, data: &Data) -> Result<Self, DiagnoseError> {
         Ok(Self {
+            point: data.design.series_at.clone(),
+            slack: data.design.slack,
             offsets: self.offsets.clone(),
             derivatives_at: self.derivatives_at.clone(),
             c: data
@@ -717,13 +867,29 @@ impl Linear {
             rows: &rows,
             root_weights: vec![1.0; rows.len()],
         };
-        let mut start: Vec<Real> = free.iter().map(|&m| a0[m]).collect();
+        // a simulated amplitude is at least zero (the simulation of a time
+        // series needs it so); the others are free coefficients
+        let simulated = simulated_columns();
+        let mut lower: Vec<Real> = free
+            .iter()
+            .map(|m| {
+                if data.design.has_series() && simulated.contains(m) {
+                    0.0
+                } else {
+                    -1e3
+                }
+            })
+            .collect();
+        let mut start: Vec<Real> = free
+            .iter()
+            .zip(&lower)
+            .map(|(&m, l)| a0[m].max(*l))
+            .collect();
         start.extend(
             self.offsets
                 .iter()
                 .map(|o| o.clamp(-max_offset, max_offset)),
         );
-        let mut lower = vec![-1e3; free.len()];
         lower.extend(vec![-max_offset; n_off]);
         let mut upper = vec![1e3; free.len()];
         upper.extend(vec![max_offset; n_off]);
@@ -927,10 +1093,10 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
     let lin0 = Linear::around(data, &zeros, c0, lengths0, &need)?;
     let (baseline, mut lin) =
         data.fitted_with_shape_linear(&free, options.folds, Some((&ev.present, lin0)))?;
-    // the screening at the fitted shape
+    // the screening at the fitted shape (and the time series' point)
     let shaped;
-    let data = if baseline.slack != data.design.slack {
-        shaped = data.with_slack(baseline.slack)?;
+    let data = if lin.slack != data.design.slack || lin.point != data.design.series_at {
+        shaped = data.at_point(lin.slack, &lin.point)?;
         &shaped
     } else {
         data
@@ -945,8 +1111,16 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
             full.push(m);
         }
     }
-    let (af, of) = lin.fit(data, &baseline.amplitudes, &full, None, options.max_offset)?;
-    let pf = lin.predict(data, &af, &of);
+    let (af, of, pf) = if data.design.has_series() {
+        // time series are nonlinear: the fullest model fitted by simulation
+        let (f, _) =
+            data.fitted_with_shape_linear(&full, 0, Some((&baseline.amplitudes, lin.clone())))?;
+        (f.amplitudes, f.offsets, f.predictions)
+    } else {
+        let (af, of) = lin.fit(data, &baseline.amplitudes, &full, None, options.max_offset)?;
+        let pf = lin.predict(data, &af, &of);
+        (af, of, pf)
+    };
     let trials = trial_runs(&data.trial);
     let by_trial: Vec<Vec<Real>> = trials
         .iter()
@@ -1141,6 +1315,23 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         if let (Some(m), Some(full_lin)) = (column(&c.mechanism), &full_lin) {
             let mut with = free.clone();
             with.push(m);
+            if data.design.has_series() {
+                // time series are nonlinear, and a model that misses a large
+                // effect fits its own parameters far from their values: the
+                // refit starts from the model as given with the candidate at
+                // its nominal amplitude, linearised there
+                let mut a0 = ev.present.to_vec();
+                a0[m] = 1.0;
+                let nominal = data.at_point(data.design.slack, &a0)?;
+                let zeros = vec![0.0; n_off];
+                let lin0 = Linear::at(&nominal, &zeros, &needed(ev, &with, &a0))?;
+                c.confirmed = Some(
+                    nominal
+                        .fitted_with_shape_linear(&with, options.folds, Some((&a0, lin0)))?
+                        .0,
+                );
+                continue;
+            }
             let mut a0 = baseline.amplitudes.clone();
             a0[m] = af[m];
             let start = Some((a0.as_slice(), full_lin.clone()));
@@ -1403,7 +1594,7 @@ pub struct Auto {
     pub model: Model,
     /// What was written of each of those mechanisms.
     #[serde(skip)]
-    pub written: Vec<crate::addition::Written>,
+    pub written: Vec<crate::amplitudes::Written>,
 }
 
 /// Diagnose `model` against `set`, add what is missing, and repeat.

@@ -11,10 +11,12 @@
 //! * [`diagnose`]: fit, screen, confirm.
 //! * [`addition`]: add a mechanism, fit it with confidence intervals,
 //!   write the fitted model.
+//! * [`amplitudes`]: mechanism amplitudes written into a model.
 //! * [`series`]: joint-angle time series predicted by forward dynamics.
 //! * [`synth`]: measurement sets from a truth with a hidden mechanism.
 
 pub mod addition;
+pub mod amplitudes;
 pub mod compare;
 pub mod diagnose;
 pub mod measure;

@@ -17,6 +17,7 @@
 
 use crate::measure::{Kind, MeasurementSet};
 use crate::mechanisms::SKIN_STIFFNESS;
+use crate::series::{self, SeriesTrials};
 use digitus_math::Real;
 use digitus_model::{CompiledModel, Model, MuscleGeometry};
 use digitus_model::{ForearmOrientation, Gravity, MechanismKind, MusclePassive};
@@ -44,7 +45,7 @@ pub enum PredictError {
 }
 
 /// The mechanisms a prediction is split into, in column order.
-pub const MECHANISMS: [&str; 7] = [
+pub const MECHANISMS: [&str; 8] = [
     "gravity",
     "intrinsic_passive",
     "muscle_passive",
@@ -52,6 +53,7 @@ pub const MECHANISMS: [&str; 7] = [
     "wrapping",
     "lumbrical_origin",
     "segment_scaling",
+    "joint_damping",
 ];
 
 /// Index of a mechanism in [`MECHANISMS`].
@@ -66,6 +68,9 @@ struct Row {
     coordinate: usize,
     muscle: Option<usize>,
     posture: usize,
+    /// A joint angle of a time series (predicted by simulation, not at its
+    /// posture's shape).
+    series: bool,
 }
 
 /// A measurement set resolved against a model: coordinate and muscle
@@ -102,6 +107,14 @@ pub struct Design {
     torque_coordinates: Vec<usize>,
     /// Their names.
     pub offset_names: Vec<String>,
+    /// The time-series trials (simulated), if any.
+    series: Option<SeriesTrials>,
+    /// The amplitudes (per mechanism of [`MECHANISMS`]) the time series are
+    /// linearised at: their contributions are the simulation there and its
+    /// derivatives, `ŷ(a) ≈ ŷ(a*) + Σ_m (a_m − a*_m) ∂ŷ/∂a_m`. The model's
+    /// own amplitudes to begin with; a fit moves it to its result
+    /// ([`Evaluator::set_series_point`]).
+    pub series_at: Vec<Real>,
 }
 
 /// One joint-angle state of a design's postures.
@@ -139,6 +152,10 @@ impl Design {
     pub fn row_coordinates(&self) -> Vec<usize> {
         self.rows.iter().map(|r| r.coordinate).collect()
     }
+    /// True if it has time-series rows (predicted by simulation).
+    pub fn has_series(&self) -> bool {
+        self.series.is_some()
+    }
 }
 
 /// Every observation's prediction split by mechanism.
@@ -167,15 +184,24 @@ pub struct Evaluator {
     gravity_on: bool,
     skin: Vec<[usize; 2]>,
     abd_sign: Vec<Real>,
+    /// The model as given, for the time series' simulations.
+    base: Model,
 }
 
 /// The library mechanism (of [`MECHANISMS`]) a model mechanism of kind
 /// `k` is part of: every passive joint structure (bushings, exponential
-/// and linear springs, range limits) is `intrinsic_passive`. Couplings
-/// are kinematics, none of them.
+/// and linear springs, range limits) is `intrinsic_passive`, but linear
+/// springs without stiffness are pure viscous dampers, `joint_damping`.
+/// Couplings are kinematics, none of them.
 pub fn library_name(k: &MechanismKind) -> Option<&'static str> {
     match k {
         MechanismKind::Gravity(_) => Some("gravity"),
+        MechanismKind::JointViscoelastic(springs)
+            if springs.iter().all(|s| s.stiffness == 0.0)
+                && springs.iter().any(|s| s.damping > 0.0) =>
+        {
+            Some("joint_damping")
+        }
         MechanismKind::Bushing(_)
         | MechanismKind::JointExponential(_)
         | MechanismKind::JointViscoelastic(_)
@@ -274,6 +300,8 @@ impl Evaluator {
             }
         }
         let intrinsic_on = enabled(&|k| intrinsic_kind(k));
+        let damping = |k: &MechanismKind| library_name(k) == Some("joint_damping");
+        let damping_on = enabled(&damping);
         let passive_on =
             enabled(&|k| matches!(k, MechanismKind::MusclePassive(p) if p.length_dependent));
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
@@ -286,6 +314,7 @@ impl Evaluator {
                 flag(wrap_on),
                 flag(lumbricals),
                 0.0,
+                flag(damping_on),
             ],
             available: [
                 true,
@@ -295,6 +324,7 @@ impl Evaluator {
                 wrap_switched.is_some(),
                 lumbricals,
                 true,
+                has(&damping),
             ],
             model: compiled,
             intrinsic,
@@ -303,6 +333,7 @@ impl Evaluator {
             gravity_on,
             skin,
             abd_sign,
+            base: model.clone(),
         })
     }
 
@@ -332,7 +363,13 @@ impl Evaluator {
         let mut postures = Vec::new();
         let mut rows = Vec::new();
         let mut offsets: Vec<usize> = Vec::new();
-        for o in set.observations.iter().filter(|o| !o.masked) {
+        let mut series_rows: HashMap<usize, usize> = HashMap::new();
+        for (index_in_set, o) in set
+            .observations
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| !o.masked)
+        {
             let unknown = |message: String| PredictError::Unknown {
                 file: o.file.clone(),
                 line: o.line,
@@ -358,11 +395,7 @@ impl Evaluator {
                     return Err(unknown("a moment arm needs a muscle".into()));
                 }
                 (Kind::PassiveTorque | Kind::JointTorque, _) => None,
-                (Kind::JointAngle, _) if set.trials[o.trial].motion.is_some() => {
-                    return Err(unknown(
-                        "time series (joint angles) are not screened or fitted yet: `digitus compare` predicts them by forward dynamics".into(),
-                    ));
-                }
+                (Kind::JointAngle, _) if set.trials[o.trial].motion.is_some() => None,
                 (k, _) => {
                     return Err(unknown(format!(
                         "'{}' observations are not predicted yet (moment_arm and passive_torque are)",
@@ -400,17 +433,22 @@ impl Evaluator {
                 postures.push((q.clone(), forearm, listed));
                 postures.len() - 1
             });
+            let series = o.kind == Kind::JointAngle;
+            if series {
+                series_rows.insert(index_in_set, rows.len());
+            }
             rows.push(Row {
                 kind: o.kind,
                 coordinate,
                 muscle,
                 posture: p,
+                series,
             });
         }
         offsets.sort();
         let mut torque_coordinates: Vec<usize> = rows
             .iter()
-            .filter(|r| r.muscle.is_none())
+            .filter(|r| r.muscle.is_none() && !r.series)
             .map(|r| r.coordinate)
             .collect();
         torque_coordinates.sort();
@@ -427,6 +465,8 @@ impl Evaluator {
             passive_units: Vec::new(),
             slack: 1.0,
             torque_coordinates,
+            series: SeriesTrials::new(&self.base, &self.model, set, &series_rows, &self.available)?,
+            series_at: self.present.to_vec(),
         };
         design.muscle_passive = self.passive_variant(&design)?.map(Arc::new);
         self.set_slack(&mut design, 1.0)?;
@@ -559,14 +599,113 @@ impl Evaluator {
             .into_iter()
             .collect::<Result<_, _>>()
             .map_err(PredictError::Model)?;
-        let c = self.assemble(design, &values);
-        let lengths = MuscleLengths {
+        let mut c = self.assemble(design, &values);
+        let mut lengths = MuscleLengths {
             per_shape: values
                 .iter_mut()
                 .map(|v| std::mem::take(&mut v.passive))
                 .collect(),
+            series_slack: None,
         };
+        if let Some(series) = &design.series {
+            lengths.series_slack = self.simulate(design, series, offsets, &only, &mut c)?;
+        }
         Ok((c, lengths))
+    }
+
+    /// The time-series rows' contributions into `c`: the simulation at the
+    /// design's point [`Design::series_at`] and, by forward differences
+    /// ([`series::AMPLITUDE_STEP`]), the columns of the simulated mechanisms
+    /// `only` keeps or the point moves from the model's; the intercept
+    /// `c.model` such that [`Self::predict`] gives the linearisation at the
+    /// point. Returns the rows' derivatives in the slack scale (forward
+    /// difference, [`series::SLACK_STEP`]) when the point has the passive
+    /// muscle forces on: [`Self::reshape`] moves the rows along them.
+    fn simulate(
+        &self,
+        design: &Design,
+        series: &SeriesTrials,
+        offsets: &[Real],
+        only: &[bool; MECHANISMS.len()],
+        c: &mut Contributions,
+    ) -> Result<Option<SeriesSlack>, PredictError> {
+        let point = &design.series_at;
+        let shifts: Vec<(usize, Real)> = design
+            .offset_coordinates
+            .iter()
+            .copied()
+            .zip(offsets.iter().copied())
+            .collect();
+        let moved: Vec<usize> = series
+            .columns
+            .iter()
+            .copied()
+            .filter(|&m| only[m] || point[m] != self.present[m])
+            .collect();
+        let mp = column_of("muscle_passive");
+        let slack_too = series.columns.contains(&mp) && point[mp] != 0.0;
+        let mut points = vec![(point.clone(), design.slack)];
+        for &m in &moved {
+            let mut p = point.clone();
+            p[m] += series::AMPLITUDE_STEP;
+            points.push((p, design.slack));
+        }
+        if slack_too {
+            points.push((point.clone(), design.slack + series::SLACK_STEP));
+        }
+        let values = series
+            .predict(&points, &shifts)
+            .map_err(PredictError::Model)?;
+        let difference = |k: usize, step: Real| -> Vec<(usize, Real)> {
+            values[k]
+                .iter()
+                .zip(&values[0])
+                .map(|((row, v), (_, b))| (*row, (v - b) / step))
+                .collect()
+        };
+        for (k, &m) in moved.iter().enumerate() {
+            for (row, d) in difference(k + 1, series::AMPLITUDE_STEP) {
+                c.columns[m][row] = d;
+            }
+        }
+        for &(row, b) in &values[0] {
+            c.model[row] = b - moved
+                .iter()
+                .map(|&m| (point[m] - self.present[m]) * c.columns[m][row])
+                .sum::<Real>();
+        }
+        Ok(slack_too.then(|| SeriesSlack {
+            slack: design.slack,
+            derivatives: difference(values.len() - 1, series::SLACK_STEP),
+        }))
+    }
+
+    /// The time-series rows' simulated values at `design`'s point and the
+    /// offsets: (row, angle [rad]).
+    pub fn series_predictions(
+        &self,
+        design: &Design,
+        offsets: &[Real],
+    ) -> Result<Vec<(usize, Real)>, PredictError> {
+        let Some(series) = &design.series else {
+            return Ok(Vec::new());
+        };
+        let shifts: Vec<(usize, Real)> = design
+            .offset_coordinates
+            .iter()
+            .copied()
+            .zip(offsets.iter().copied())
+            .collect();
+        let mut v = series
+            .predict(&[(design.series_at.clone(), design.slack)], &shifts)
+            .map_err(PredictError::Model)?;
+        Ok(v.pop().unwrap_or_default())
+    }
+
+    /// Set the amplitudes `design`'s time series are linearised at (per
+    /// mechanism of [`MECHANISMS`]).
+    pub fn set_series_point(&self, design: &mut Design, a: &[Real]) {
+        design.series_at = a.to_vec();
     }
 
     /// The contributions `c` (an evaluation of `design` at other slack
@@ -581,6 +720,11 @@ impl Evaluator {
     ) -> Result<Contributions, PredictError> {
         let mp = column_of("muscle_passive");
         let mut out = c.clone();
+        if let Some(s) = &lengths.series_slack {
+            for (row, d) in &s.derivatives {
+                out.model[*row] += (design.slack - s.slack) * d;
+            }
+        }
         if design.muscle_passive.is_none() || lengths.per_shape.len() != design.shapes.len() {
             return Ok(out);
         }
@@ -604,7 +748,7 @@ impl Evaluator {
             .map_err(PredictError::Model)?;
         let shape_of = &design.shape_of;
         for (i, r) in design.rows.iter().enumerate() {
-            if r.muscle.is_some() {
+            if r.muscle.is_some() || r.series {
                 continue;
             }
             let Some(t) = &torques[shape_of[r.posture]] else {
@@ -625,8 +769,16 @@ impl Evaluator {
         let mut model = Vec::with_capacity(design.len());
         let mut columns = vec![Vec::with_capacity(design.len()); n_m];
         for r in &design.rows {
-            let v = &values[shape_of[r.posture]];
             let mut col = [0.0; MECHANISMS.len()];
+            if r.series {
+                // filled by the simulations
+                model.push(0.0);
+                for m in 0..n_m {
+                    columns[m].push(0.0);
+                }
+                continue;
+            }
+            let v = &values[shape_of[r.posture]];
             match r.muscle {
                 None => {
                     for (m, t) in v.torque.iter().enumerate() {
@@ -814,12 +966,23 @@ struct ShapeValues {
 #[derive(Clone, Debug, Default)]
 pub struct MuscleLengths {
     per_shape: Vec<Vec<(Real, Vec<Real>)>>,
+    /// The time-series rows' slack derivatives, where the passive muscle
+    /// forces were on.
+    series_slack: Option<SeriesSlack>,
+}
+
+/// The time-series rows' derivatives in the slack scale at `slack`:
+/// (row, ∂ŷ/∂slack [rad]).
+#[derive(Clone, Debug)]
+struct SeriesSlack {
+    slack: Real,
+    derivatives: Vec<(usize, Real)>,
 }
 
 /// `variant` without the muscles other than `keep` and the hosts on whose
 /// tendons they originate (`None` if a wrapping switch lists only
 /// muscles left out: without them its list would mean every muscle).
-fn restricted(variant: &Model, keep: &[String]) -> Option<Model> {
+pub(crate) fn restricted(variant: &Model, keep: &[String]) -> Option<Model> {
     let mut keep = keep.to_vec();
     loop {
         let hosts: Vec<String> = variant
@@ -851,7 +1014,8 @@ fn restricted(variant: &Model, keep: &[String]) -> Option<Model> {
 
 /// The distinct joint-angle states of `postures` (equal angles and listed
 /// coordinates), with the postures with torque rows and the muscles with
-/// moment-arm rows of each, and each posture's shape.
+/// moment-arm rows of each, and each posture's shape ([`NO_SHAPE`] for
+/// the postures of time-series rows only: those are simulated).
 fn shapes(
     rows: &[Row],
     postures: &[(Vec<Real>, Option<ForearmOrientation>, Vec<usize>)],
@@ -859,7 +1023,15 @@ fn shapes(
     let mut index: HashMap<(Vec<u64>, &[usize]), usize> = HashMap::new();
     let mut shapes: Vec<Shape> = Vec::new();
     let mut shape_of = Vec::with_capacity(postures.len());
-    for (q, _, listed) in postures {
+    let mut statics = vec![false; postures.len()];
+    for r in rows.iter().filter(|r| !r.series) {
+        statics[r.posture] = true;
+    }
+    for (p, (q, _, listed)) in postures.iter().enumerate() {
+        if !statics[p] {
+            shape_of.push(NO_SHAPE);
+            continue;
+        }
         let key = (q.iter().map(|v| v.to_bits()).collect(), listed.as_slice());
         let k = *index.entry(key).or_insert_with(|| {
             shapes.push(Shape {
@@ -872,7 +1044,7 @@ fn shapes(
         });
         shape_of.push(k);
     }
-    for r in rows {
+    for r in rows.iter().filter(|r| !r.series) {
         let shape = &mut shapes[shape_of[r.posture]];
         if matches!(r.kind, Kind::PassiveTorque | Kind::JointTorque)
             && !shape.torque_postures.contains(&r.posture)
@@ -887,6 +1059,9 @@ fn shapes(
     }
     (shapes, shape_of)
 }
+
+/// The shape of a posture only time-series rows have.
+const NO_SHAPE: usize = usize::MAX;
 
 /// Moment arms of one muscle at one posture [m], per coordinate.
 #[derive(Clone, Debug)]

@@ -4,22 +4,28 @@
 //! its prescribed coordinates follow their samples (a cubic spline through
 //! them), its free coordinates start at their first samples at rest and
 //! move under the model's forces (gravity from the trial's forearm
-//! orientation, the passive joint structures, the muscles' passive forces
-//! at static equilibrium), every other coordinate is held at the model's
+//! orientation if the model has gravity on, the passive joint structures,
+//! the muscles' passive forces at static equilibrium), every other
+//! coordinate is held at the model's
 //! default. The predictions are the free coordinates at the sample times
 //! (digitus-sim's ESDIRK integrator, relative tolerance [`TOLERANCE`]).
 
 use crate::measure::{Kind, MeasurementSet, TrialMotion};
 use crate::predict::PredictError;
 use digitus_math::Real;
-use digitus_model::{CompiledModel, ForearmOrientation, Gravity};
+use digitus_model::{CompiledModel, ForearmOrientation, Gravity, MechanismKind, Model};
 use digitus_sim::system::{Motion, MotionSystem, MuscleStates};
 use digitus_sim::trajectory::{Piece, Trajectory};
 use digitus_sim::{AbsoluteTolerance, OdeOptions, integrate};
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
-/// Relative tolerance of the integration: 1e-7, two orders below a
-/// goniometer's 0.5° over a 1 rad swing.
-pub const TOLERANCE: Real = 1e-7;
+/// Relative tolerance of the integration: 1e-6, four orders below a
+/// goniometer's 0.5° over a 1 rad swing (the diagnosis' differences in
+/// the amplitudes, steps of [`AMPLITUDE_STEP`], see errors of 2e-5 rad per
+/// unit amplitude at most).
+pub const TOLERANCE: Real = 1e-6;
 
 /// The predicted value [rad] of every unmasked joint-angle observation of
 /// trial `trial` of `set`: (observation index, angle).
@@ -27,6 +33,19 @@ pub fn predict_trial(
     model: &CompiledModel,
     set: &MeasurementSet,
     trial: usize,
+) -> Result<Vec<(usize, Real)>, PredictError> {
+    predict_shifted(model, set, trial, &[])
+}
+
+/// [`predict_trial`] with the prescribed coordinates shifted by joint-angle
+/// offsets: (coordinate index, δ [rad]) pairs, the true angle being the
+/// measured one plus δ (the diagnosis' offsets). Offsets of other
+/// coordinates are ignored: a free coordinate starts at its first sample.
+pub fn predict_shifted(
+    model: &CompiledModel,
+    set: &MeasurementSet,
+    trial: usize,
+    offsets: &[(usize, Real)],
 ) -> Result<Vec<(usize, Real)>, PredictError> {
     let t = &set.trials[trial];
     let Some(motion) = &t.motion else {
@@ -82,11 +101,16 @@ pub fn predict_trial(
         let mut out = Vec::new();
         for name in &m.prescribed {
             let c = index(name)?;
+            let shift: Real = offsets
+                .iter()
+                .filter(|(k, _)| *k == c.index())
+                .map(|(_, d)| d)
+                .sum();
             let mut values = vec![Real::NAN; times.len()];
             for &i in &rows {
                 let o = &set.observations[i];
                 if let Some((_, v)) = o.posture.iter().find(|(n, _)| n == name) {
-                    values[sample(i)?] = *v;
+                    values[sample(i)?] = *v + shift;
                 }
             }
             if values.iter().any(|v| !v.is_finite()) {
@@ -109,8 +133,13 @@ pub fn predict_trial(
     };
     let given = motion_of(motion)?;
     let mut model = model.clone();
-    if let Some(f) = t.forearm.as_deref().and_then(ForearmOrientation::parse) {
-        model.gravity = Gravity::Forearm(f).vector();
+    // the trial's forearm orientation turns the model's gravity (its
+    // magnitude kept: none if the model has it off)
+    let g = model.gravity.norm();
+    if let Some(f) = t.forearm.as_deref().and_then(ForearmOrientation::parse)
+        && g > 0.0
+    {
+        model.gravity = Gravity::Forearm(f).vector().normalize() * g;
     }
     let sk = &model.skeleton;
     let default = sk.default_q();
@@ -167,4 +196,248 @@ pub fn predict_trial(
         out.push((i, sol.states[sample(i)?][f]));
     }
     Ok(out)
+}
+
+/// The mechanisms of [`crate::predict::MECHANISMS`] whose amplitudes the
+/// simulation of a time series varies: gravity (its vector scaled, the
+/// segments' masses kept), the joints' intrinsic stiffness, the muscles'
+/// passive forces, the joints' viscous damping. The others (the skin webs,
+/// the wrapping and lumbrical switches, a size error of the moment arms)
+/// are not simulated: their columns are zero on time-series rows.
+pub const SIMULATED: [&str; 4] = [
+    "gravity",
+    "intrinsic_passive",
+    "muscle_passive",
+    "joint_damping",
+];
+
+/// Step of the amplitudes' forward differences on time series: 0.05 of
+/// the nominal amplitude. The integration error ([`TOLERANCE`] relative)
+/// over the step stays below 1e-5 rad per unit amplitude, three orders
+/// under a goniometer's 0.5°; the truncation error is what the fit's
+/// re-linearisation at the fitted amplitudes removes.
+pub const AMPLITUDE_STEP: Real = 0.05;
+
+/// Step of the tendon slack scale's forward difference on time series:
+/// 1e-3 (the slack search's resolution is 5e-4).
+pub const SLACK_STEP: Real = 1e-3;
+
+/// The time-series trials of a design, simulated at amplitude points with
+/// a cache: the diagnosis evaluates the same point (amplitudes, slack
+/// scale, the offsets of a trial's prescribed coordinates) many times over
+/// (each offset's difference leaves the other trials' inputs as they were).
+#[derive(Clone)]
+pub(crate) struct SeriesTrials {
+    /// The model the trials are simulated with: the evaluator's, its muscles
+    /// restricted to those crossing a free coordinate.
+    model: Arc<Model>,
+    /// Which columns of [`crate::predict::MECHANISMS`] it can vary.
+    pub(crate) columns: Vec<usize>,
+    trials: Vec<SeriesTrial>,
+    cache: Arc<Mutex<SimulationCache>>,
+}
+
+/// Simulated predictions by key (trial, slack scale, amplitudes, shifts as
+/// bits).
+type SimulationCache = HashMap<Vec<u64>, Arc<Vec<Real>>>;
+
+impl std::fmt::Debug for SeriesTrials {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SeriesTrials")
+            .field("trials", &self.trials.len())
+            .field("columns", &self.columns)
+            .finish_non_exhaustive()
+    }
+}
+
+/// One time-series trial of a design.
+#[derive(Clone)]
+struct SeriesTrial {
+    /// The trial alone (index 0), its joint-angle observations.
+    set: Arc<MeasurementSet>,
+    /// The design row of each of its observations' predictions, in the
+    /// order [`predict_shifted`] gives them.
+    rows: Vec<usize>,
+    /// The coordinates it prescribes (their offsets shift its inputs).
+    prescribed: Vec<usize>,
+}
+
+impl SeriesTrials {
+    /// The time-series trials of `set` whose observations are the design
+    /// rows `row_of` gives (observation index → row), simulated with
+    /// `model` restricted to the muscles crossing their free coordinates;
+    /// `available` the columns the model can compute.
+    pub(crate) fn new(
+        model: &Model,
+        compiled: &CompiledModel,
+        set: &MeasurementSet,
+        row_of: &HashMap<usize, usize>,
+        available: &[bool],
+    ) -> Result<Option<Self>, PredictError> {
+        let sk = &compiled.skeleton;
+        let mut trials = Vec::new();
+        let mut free_coordinates = Vec::new();
+        for (t, trial) in set.trials.iter().enumerate() {
+            let Some(motion) = &trial.motion else {
+                continue;
+            };
+            let observations: Vec<usize> = (0..set.observations.len())
+                .filter(|i| row_of.contains_key(i) && set.observations[*i].trial == t)
+                .collect();
+            if observations.is_empty() {
+                continue;
+            }
+            let alone = MeasurementSet {
+                trials: vec![trial.clone()],
+                observations: observations
+                    .iter()
+                    .map(|&i| {
+                        let mut o = set.observations[i].clone();
+                        o.trial = 0;
+                        o
+                    })
+                    .collect(),
+                channels: Vec::new(),
+                name: set.name.clone(),
+                description: String::new(),
+                source: String::new(),
+                dir: set.dir.clone(),
+            };
+            let index = |name: &String| {
+                sk.coordinate(name).map(|c| c.index()).ok_or_else(|| {
+                    PredictError::Model(format!(
+                        "trial '{}': unknown coordinate '{name}'",
+                        trial.id
+                    ))
+                })
+            };
+            let prescribed = motion
+                .prescribed
+                .iter()
+                .map(index)
+                .collect::<Result<_, _>>()?;
+            for f in &motion.free {
+                free_coordinates.push(index(f)?);
+            }
+            // the predictions come in observation order
+            trials.push(SeriesTrial {
+                set: Arc::new(alone),
+                rows: observations.iter().map(|i| row_of[i]).collect(),
+                prescribed,
+            });
+        }
+        if trials.is_empty() {
+            return Ok(None);
+        }
+        // only the muscles that cross a free coordinate pull on it
+        let crossing: Vec<String> = (0..compiled.muscles.len())
+            .filter(|&m| {
+                compiled
+                    .crossed_coordinates(m)
+                    .iter()
+                    .any(|c| free_coordinates.contains(&c.index()))
+            })
+            .map(|m| compiled.muscles[m].name.clone())
+            .collect();
+        let mut restricted = model.clone();
+        restricted = crate::predict::restricted(&restricted, &crossing).unwrap_or(restricted);
+        for x in &mut restricted.mechanisms {
+            if let MechanismKind::MusclePassive(p) = &mut x.kind {
+                p.muscles.clone_from(&crossing);
+            }
+        }
+        let columns = SIMULATED
+            .iter()
+            .filter_map(|n| crate::predict::column(n))
+            .filter(|&m| available[m])
+            .collect();
+        Ok(Some(Self {
+            model: Arc::new(restricted),
+            columns,
+            trials,
+            cache: Arc::default(),
+        }))
+    }
+
+    /// The simulation model at amplitudes `a` (per mechanism of
+    /// [`crate::predict::MECHANISMS`]; 1 = the model file's values) and
+    /// slack scale `slack`.
+    fn compiled_at(&self, a: &[Real], slack: Real) -> Result<CompiledModel, String> {
+        let gravity = crate::predict::column("gravity").unwrap_or(0);
+        let elements: Vec<usize> = self
+            .columns
+            .iter()
+            .copied()
+            .filter(|&m| m != gravity)
+            .collect();
+        let (model, _) = crate::amplitudes::with_amplitudes(&self.model, a, slack, &elements)
+            .map_err(|e| e.to_string())?;
+        let mut compiled = model.compile().map_err(|e| e.to_string())?;
+        // gravity: its vector × a (palm down where the model has it off);
+        // the trial's forearm orientation turns it
+        if self.columns.contains(&gravity) {
+            let g = compiled.gravity;
+            let direction = if g.norm() > 0.0 {
+                g
+            } else {
+                Gravity::Forearm(ForearmOrientation::Pronated).vector()
+            };
+            compiled.gravity = direction * a[gravity];
+        }
+        Ok(compiled)
+    }
+
+    /// The design rows' predictions [rad] at each of `points` (amplitudes,
+    /// slack scale), the offsets `offsets` ((coordinate, δ) pairs) applied:
+    /// per point, (row, value) pairs. Trials run in parallel.
+    pub(crate) fn predict(
+        &self,
+        points: &[(Vec<Real>, Real)],
+        offsets: &[(usize, Real)],
+    ) -> Result<Vec<Vec<(usize, Real)>>, String> {
+        let jobs: Vec<(usize, usize)> = (0..points.len())
+            .flat_map(|p| (0..self.trials.len()).map(move |t| (p, t)))
+            .collect();
+        let values: Vec<Result<Arc<Vec<Real>>, String>> = jobs
+            .par_iter()
+            .map(|&(p, t)| self.trial_at(t, &points[p].0, points[p].1, offsets))
+            .collect();
+        let mut out = vec![Vec::new(); points.len()];
+        for (&(p, t), v) in jobs.iter().zip(values) {
+            let v = v?;
+            out[p].extend(self.trials[t].rows.iter().copied().zip(v.iter().copied()));
+        }
+        Ok(out)
+    }
+
+    /// Trial `t`'s predictions at a point, from the cache if it was
+    /// simulated there.
+    fn trial_at(
+        &self,
+        t: usize,
+        a: &[Real],
+        slack: Real,
+        offsets: &[(usize, Real)],
+    ) -> Result<Arc<Vec<Real>>, String> {
+        let trial = &self.trials[t];
+        let shifts: Vec<(usize, Real)> = offsets
+            .iter()
+            .copied()
+            .filter(|(c, _)| trial.prescribed.contains(c))
+            .collect();
+        let mut key = vec![t as u64, slack.to_bits()];
+        key.extend(self.columns.iter().map(|&m| a[m].to_bits()));
+        key.extend(shifts.iter().flat_map(|(c, d)| [*c as u64, d.to_bits()]));
+        if let Some(v) = self.cache.lock().ok().and_then(|c| c.get(&key).cloned()) {
+            return Ok(v);
+        }
+        let compiled = self.compiled_at(a, slack)?;
+
+        let p = predict_shifted(&compiled, &trial.set, 0, &shifts).map_err(|e| e.to_string())?;
+        let v = Arc::new(p.into_iter().map(|(_, v)| v).collect::<Vec<_>>());
+        if let Ok(mut c) = self.cache.lock() {
+            c.insert(key, v.clone());
+        }
+        Ok(v)
+    }
 }

@@ -122,6 +122,26 @@ pub struct Replicate {
     pub n: usize,
 }
 
+/// The time-series scenarios (tenodesis trials, simulated: a replicate
+/// takes about a minute on one core, so the study adds them on request):
+/// the passive muscle forces, gravity and the joints' damping hidden, and
+/// nothing hidden.
+pub fn series_scenarios() -> Vec<Scenario> {
+    let s = |name, hidden| Scenario {
+        name,
+        experiment: Experiment::named("tenodesis").unwrap_or_else(Experiment::passive_grid),
+        hidden,
+        amplitude: None,
+        confounded_with: None,
+    };
+    vec![
+        s("tenodesis, muscle passive", Some("muscle_passive")),
+        s("tenodesis, gravity", Some("gravity")),
+        s("tenodesis, joint damping", Some("joint_damping")),
+        s("tenodesis, nothing hidden", None),
+    ]
+}
+
 /// Run one replicate of `scenario` with `seed`, diagnosing with `model`
 /// (its hideable mechanisms switched off).
 pub fn replicate(model: &Model, scenario: &Scenario, seed: u64) -> Result<Replicate, StudyError> {
@@ -324,15 +344,15 @@ pub fn summarise(replicates: Vec<Replicate>) -> Summary {
     }
 }
 
-/// Run `n` replicates from `seed` (scenario k mod the list), reporting
-/// progress as (done, total).
+/// Run `n` replicates of the scenarios `scen` from `seed` (scenario k
+/// mod the list), reporting progress as (done, total).
 pub fn study(
     model: &Model,
+    scen: &[Scenario],
     n: usize,
     seed: u64,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<Summary, StudyError> {
-    let scen = scenarios();
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
         let s = &scen[k % scen.len()];

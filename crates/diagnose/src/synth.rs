@@ -49,6 +49,18 @@ pub enum Experiment {
         /// Sweep angles as fractions of each joint's range.
         steps: usize,
     },
+    /// Time series of the relaxed index MCP (its PIP and DIP splinted
+    /// straight), sampled at `rate_hz`, in each forearm orientation: the
+    /// wrist swept by the experimenter from 40° flexion to 40° extension
+    /// slowly (2 s) and fast (0.5 s, then held 0.3 s), the MCP starting at
+    /// 20°; and the MCP released from 60° with the wrist straight (0.6 s).
+    /// One trial each.
+    Tenodesis {
+        /// Forearm orientations.
+        forearms: Vec<String>,
+        /// Sampling rate [Hz].
+        rate_hz: Real,
+    },
 }
 
 impl Experiment {
@@ -79,7 +91,9 @@ impl Experiment {
     /// structures confounded), `one-orientation` (MCP torques at wrist 0°,
     /// palm down: gravity and the intrinsic structures confounded),
     /// `abduction` (MCP abduction sweeps of fingers 2-5, palm down and up),
-    /// `moment-arms` (the index muscles over MCP, PIP and DIP sweeps).
+    /// `moment-arms` (the index muscles over MCP, PIP and DIP sweeps),
+    /// `tenodesis` (time series of the relaxed index MCP under wrist sweeps
+    /// and a release, palm down and up, 100 Hz).
     pub fn named(name: &str) -> Option<Self> {
         let three = ["pronated", "supinated", "neutral"];
         Some(match name {
@@ -91,17 +105,22 @@ impl Experiment {
                 abd_deg: (0..9).map(|k| -15.0 + 3.75 * k as Real).collect(),
             },
             "moment-arms" => Experiment::MomentArmSweeps { steps: 9 },
+            "tenodesis" => Experiment::Tenodesis {
+                forearms: vec!["pronated".into(), "supinated".into()],
+                rate_hz: 100.0,
+            },
             _ => return None,
         })
     }
 
     /// The names [`Self::named`] knows.
-    pub const NAMES: [&str; 5] = [
+    pub const NAMES: [&str; 6] = [
         "grid",
         "one-wrist",
         "one-orientation",
         "abduction",
         "moment-arms",
+        "tenodesis",
     ];
     /// A short name.
     pub fn name(&self) -> String {
@@ -119,6 +138,9 @@ impl Experiment {
                 format!("abduction torques, {} orientation(s)", forearms.len())
             }
             Experiment::MomentArmSweeps { .. } => "moment-arm sweeps".into(),
+            Experiment::Tenodesis { forearms, .. } => {
+                format!("tenodesis time series, {} orientation(s)", forearms.len())
+            }
         }
     }
 }
@@ -130,6 +152,8 @@ pub struct Noise {
     pub torque_sd: Real,
     /// Total SD of a moment arm [m].
     pub moment_arm_sd: Real,
+    /// Total SD of a joint angle of a time series [rad].
+    pub angle_sd: Real,
     /// Share of the variance in the per-trial offset, τ²/(τ² + s²).
     pub offset_share: Real,
     /// AR(1) coefficient within a trial.
@@ -139,8 +163,9 @@ pub struct Noise {
 }
 
 impl Default for Noise {
-    /// Chosen, not measured: 2 mN m and 0.2 mm total SD (a finger torque
-    /// sensor's and a tendon-excursion rig's resolution as we assume them;
+    /// Chosen, not measured: 2 mN m, 0.2 mm and 0.5° total SD (a finger
+    /// torque sensor's, a tendon-excursion rig's and an electrogoniometer's
+    /// resolution as we assume them;
     /// the cadaver scatter between specimens, An 1983's SDs of about 1 mm,
     /// is a different thing), 20 % of the variance per trial, ρ = 0.5, 1 %
     /// outliers. The study's bars are met at these; docs/diagnosis.md.
@@ -148,6 +173,7 @@ impl Default for Noise {
         Self {
             torque_sd: 0.002,
             moment_arm_sd: 0.2e-3,
+            angle_sd: 0.5_f64.to_radians(),
             offset_share: 0.2,
             rho: 0.5,
             outliers: 0.01,
@@ -215,25 +241,67 @@ pub fn hideable(experiment: &Experiment) -> Vec<&'static str> {
             ]
         }
         Experiment::MomentArmSweeps { .. } => vec!["wrapping"],
+        Experiment::Tenodesis { .. } => vec!["gravity", "muscle_passive", "joint_damping"],
     }
 }
 
 /// The base model a design's study diagnoses: `model` with the
-/// mechanisms the design can hide switched off.
+/// mechanisms the design can hide switched off; for time series with the
+/// joints' intrinsic structures on (a free finger needs a rest posture).
 pub fn base_model(model: &Model, experiment: &Experiment) -> Model {
     let mut m = model.clone();
     let hide = hideable(experiment);
+    let series = matches!(experiment, Experiment::Tenodesis { .. });
     for x in &mut m.mechanisms {
-        if library_name(&x.kind).is_some_and(|n| hide.contains(&n)) {
+        let name = library_name(&x.kind);
+        if name.is_some_and(|n| hide.contains(&n)) {
             x.enabled = false;
+        } else if series && name == Some("intrinsic_passive") {
+            x.enabled = true;
         }
     }
     m
 }
 
-/// The observations of a design: (trial, kind, muscle, coordinate,
-/// posture in rad).
-type Row = (usize, Kind, Option<String>, String, Vec<(String, Real)>);
+/// One observation of a design.
+struct Row {
+    trial: usize,
+    kind: Kind,
+    muscle: Option<String>,
+    coordinate: String,
+    /// The posture [rad]: the prescribed angles at a time series' sample.
+    posture: Vec<(String, Real)>,
+    /// A time series' sample time [s] and its free coordinate's start
+    /// [rad] (its first sample's true value: the initial state).
+    sample: Option<(Real, Real)>,
+}
+
+impl Row {
+    fn at(
+        trial: usize,
+        kind: Kind,
+        muscle: Option<String>,
+        coordinate: String,
+        posture: Vec<(String, Real)>,
+    ) -> Self {
+        Self {
+            trial,
+            kind,
+            muscle,
+            coordinate,
+            posture,
+            sample: None,
+        }
+    }
+}
+
+/// Wrist angle [deg] of a sweep from 40° flexion to 40° extension over
+/// `duration` [s] at time `t`: a half-cosine ramp (zero speed at both
+/// ends), then held.
+fn wrist_sweep(t: Real, duration: Real) -> Real {
+    let u = (t / duration).clamp(0.0, 1.0);
+    40.0 - 80.0 * 0.5 * (1.0 - (std::f64::consts::PI * u).cos())
+}
 
 fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
     let mut trials = Vec::new();
@@ -278,7 +346,13 @@ fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
                             ("dip2_flex".to_string(), rad(10.0)),
                         ];
                         for c in torques {
-                            rows.push((t, Kind::PassiveTorque, None, c.clone(), posture.clone()));
+                            rows.push(Row::at(
+                                t,
+                                Kind::PassiveTorque,
+                                None,
+                                c.clone(),
+                                posture.clone(),
+                            ));
                         }
                     }
                 }
@@ -295,7 +369,13 @@ fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
                     );
                     for &a in abd_deg {
                         let posture = vec![(format!("mcp{n}_abd"), rad(a))];
-                        rows.push((t, Kind::PassiveTorque, None, format!("mcp{n}_abd"), posture));
+                        rows.push(Row::at(
+                            t,
+                            Kind::PassiveTorque,
+                            None,
+                            format!("mcp{n}_abd"),
+                            posture,
+                        ));
                     }
                 }
             }
@@ -320,13 +400,53 @@ fn rows(experiment: &Experiment, model: &Model) -> (Vec<Trial>, Vec<Row>) {
                     for k in 0..*steps {
                         let u = (k as Real + 0.5) / *steps as Real;
                         let posture = vec![(c.to_string(), r[0] + u * (r[1] - r[0]))];
-                        rows.push((
+                        rows.push(Row::at(
                             t,
                             Kind::MomentArm,
                             Some(mu.to_string()),
                             c.to_string(),
                             posture,
                         ));
+                    }
+                }
+            }
+        }
+        Experiment::Tenodesis { forearms, rate_hz } => {
+            // (name, duration [s], sweep duration [s] or none (wrist
+            // straight), the MCP's start [deg])
+            let kinds: [(&str, Real, Option<Real>, Real); 3] = [
+                ("slow", 2.0, Some(2.0), 20.0),
+                ("fast", 0.8, Some(0.5), 20.0),
+                ("release", 0.6, None, 60.0),
+            ];
+            for f in forearms {
+                for (name, duration, sweep, start) in kinds {
+                    let id = format!("{f}-{name}");
+                    let t = trial(
+                        &mut trials,
+                        id.clone(),
+                        Some(f),
+                        vec![("forearm", f.clone()), ("movement", name.to_string())],
+                    );
+                    trials[t].motion = Some(crate::measure::TrialMotion {
+                        file: format!("{id}.sto"),
+                        prescribed: vec!["wrist_flex".into()],
+                        free: vec!["mcp2_flex".into()],
+                    });
+                    let n = (duration * rate_hz).round() as usize;
+                    for k in 0..=n {
+                        let time = k as Real / rate_hz;
+                        let w = sweep.map_or(0.0, |d| wrist_sweep(time, d));
+                        rows.push(Row {
+                            sample: Some((time, rad(start))),
+                            ..Row::at(
+                                t,
+                                Kind::JointAngle,
+                                None,
+                                "mcp2_flex".into(),
+                                vec![("wrist_flex".into(), rad(w))],
+                            )
+                        });
                     }
                 }
             }
@@ -383,7 +503,7 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
     let coords: Vec<String> = {
         let mut c: Vec<String> = rows
             .iter()
-            .flat_map(|r| r.4.iter().map(|p| p.0.clone()))
+            .flat_map(|r| r.posture.iter().map(|p| p.0.clone()))
             .collect();
         c.sort();
         c.dedup();
@@ -414,15 +534,16 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
         observations: rows
             .iter()
             .enumerate()
-            .map(|(i, (t, kind, muscle, coordinate, posture))| Observation {
-                kind: *kind,
-                trial: *t,
-                muscle: muscle.clone(),
-                coordinate: Some(coordinate.clone()),
-                value: 0.0,
+            .map(|(i, r)| Observation {
+                kind: r.kind,
+                trial: r.trial,
+                muscle: r.muscle.clone(),
+                coordinate: Some(r.coordinate.clone()),
+                value: r.sample.map_or(0.0, |s| s.1),
                 sd: None,
-                time: None,
-                posture: posture
+                time: r.sample.map(|s| s.0),
+                posture: r
+                    .posture
                     .iter()
                     .map(|(c, v)| (c.clone(), v + offsets_deg[c].to_radians()))
                     .collect(),
@@ -433,11 +554,8 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
             .collect(),
     };
     let ev = Evaluator::new(&truth).map_err(|e| SynthError::Model(e.to_string()))?;
-    let design = ev
+    let mut design = ev
         .design(&set_truth)
-        .map_err(|e| SynthError::Model(e.to_string()))?;
-    let c = ev
-        .contributions(&design, &vec![0.0; design.offset_coordinates.len()])
         .map_err(|e| SynthError::Model(e.to_string()))?;
     let mut a = ev.present.to_vec();
     if let Some(m) = column("muscle_passive")
@@ -467,7 +585,19 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
             1.0
         };
         a[m] = amplitude * scale;
-        hidden_contribution = c.columns[m].iter().map(|v| v * amplitude * scale).collect();
+    }
+    // the time series simulated at the truth's amplitudes (exact there);
+    // the static rows' contributions are linear in them
+    ev.set_series_point(&mut design, &a);
+    // (the model's own mechanisms and those moved; the others cost nothing)
+    let only: Vec<bool> = (0..MECHANISMS.len())
+        .map(|m| a[m] != ev.present[m] || ev.present[m] > 0.0)
+        .collect();
+    let (c, _) = ev
+        .evaluate_only(&design, &vec![0.0; design.offset_coordinates.len()], &only)
+        .map_err(|e| SynthError::Model(e.to_string()))?;
+    if let Some(m) = hidden_col {
+        hidden_contribution = c.columns[m].iter().map(|v| v * a[m]).collect();
     }
     let clean = ev.predict(&c, &a);
     // noise, trial by trial in row order
@@ -476,12 +606,13 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
     let mut values = clean.clone();
     let total_sd = |kind: Kind| match kind {
         Kind::MomentArm | Kind::TendonExcursion => n.moment_arm_sd,
+        Kind::JointAngle => n.angle_sd,
         _ => n.torque_sd,
     };
     for t in 0..trials.len() {
-        let idx: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].0 == t).collect();
+        let idx: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].trial == t).collect();
         let Some(&first) = idx.first() else { continue };
-        let sd = total_sd(rows[first].1);
+        let sd = total_sd(rows[first].kind);
         let tau = sd * n.offset_share.sqrt();
         let s = sd * (1.0 - n.offset_share).sqrt();
         let offset = tau * normal.sample(&mut rng);
@@ -497,42 +628,61 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
             }
         }
     }
-    let mut kinds: Vec<Kind> = rows.iter().map(|r| r.1).collect();
-    kinds.sort();
-    kinds.dedup();
-    let channels: Vec<Channel> = kinds
+    // a static kind's rows in one CSV, a time series in its trial's motion
+    // file (the sample's line: six header lines, one per sample)
+    let file_of = |r: &Row| match &trials[r.trial].motion {
+        Some(m) => m.file.clone(),
+        None => format!("{}.csv", r.kind.name()),
+    };
+    let mut files: Vec<(Kind, String)> = Vec::new();
+    for r in &rows {
+        let f = (r.kind, file_of(r));
+        if !files.contains(&f) {
+            files.push(f);
+        }
+    }
+    let channels: Vec<Channel> = files
         .iter()
-        .map(|k| Channel {
+        .map(|(k, file)| Channel {
             kind: *k,
-            file: format!("{}.csv", k.name()),
+            file: file.clone(),
             unit: k.report_unit().to_string(),
             sd: Some(total_sd(*k)),
         })
         .collect();
+    let mut line_in: BTreeMap<String, usize> = BTreeMap::new();
     let observations = rows
         .iter()
         .enumerate()
-        .map(|(i, (t, kind, muscle, coordinate, posture))| Observation {
-            kind: *kind,
-            trial: *t,
-            muscle: muscle.clone(),
-            coordinate: Some(coordinate.clone()),
-            value: values[i],
-            sd: Some(total_sd(*kind)),
-            time: None,
-            posture: posture.clone(),
-            masked: false,
-            file: format!("{}.csv", kind.name()),
-            line: i + 2,
+        .map(|(i, r)| {
+            let file = file_of(r);
+            let header = if r.sample.is_some() { 7 } else { 2 };
+            let line = line_in.entry(file.clone()).or_insert(header);
+            let o = Observation {
+                kind: r.kind,
+                trial: r.trial,
+                muscle: r.muscle.clone(),
+                coordinate: Some(r.coordinate.clone()),
+                value: values[i],
+                sd: Some(total_sd(r.kind)),
+                time: r.sample.map(|s| s.0),
+                posture: r.posture.clone(),
+                masked: false,
+                file,
+                line: *line,
+            };
+            *line += 1;
+            o
         })
         .collect();
     // the set does not say what is hidden (the truth goes apart)
     let set = MeasurementSet {
         name: format!("synthetic: {}", spec.experiment.name()),
         description: format!(
-            "digitus synth: a truth model with nuisance perturbations and perhaps one hidden mechanism; noise: total SD {} mN m (torques), {} mm (moment arms), {:.0} % of the variance a per-trial offset, AR(1) rho {}, {:.0} % outliers",
+            "digitus synth: a truth model with nuisance perturbations and perhaps one hidden mechanism; noise: total SD {} mN m (torques), {} mm (moment arms), {}° (joint angles), {:.0} % of the variance a per-trial offset, AR(1) rho {}, {:.0} % outliers",
             spec.noise.torque_sd * 1e3,
             spec.noise.moment_arm_sd * 1e3,
+            spec.noise.angle_sd.to_degrees(),
             100.0 * spec.noise.offset_share,
             spec.noise.rho,
             100.0 * spec.noise.outliers

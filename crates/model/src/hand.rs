@@ -417,7 +417,22 @@ pub fn skeleton() -> Model {
             Mechanism {
                 name: "joint_viscoelasticity".into(),
                 enabled: false,
-                kind: MechanismKind::JointViscoelastic(b.springs),
+                kind: MechanismKind::JointViscoelastic(b.springs.clone()),
+            },
+            // the same in-vivo damping without the stiffness: switchable apart
+            // from it (the diagnosis' joint_damping)
+            Mechanism {
+                name: "joint_damping".into(),
+                enabled: false,
+                kind: MechanismKind::JointViscoelastic(
+                    b.springs
+                        .iter()
+                        .map(|s| JointSpringDamper {
+                            stiffness: 0.0,
+                            ..s.clone()
+                        })
+                        .collect(),
+                ),
             },
             Mechanism {
                 name: "finger_rhythm".into(),
