@@ -431,6 +431,17 @@ pub enum ExperimentArg {
     Tenodesis,
 }
 
+/// The scenarios of `digitus study hidden-effects`.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScenariosArg {
+    /// The static designs.
+    Static,
+    /// The tenodesis time series.
+    TimeSeries,
+    /// Both.
+    All,
+}
+
 /// `digitus study ...`
 #[derive(Subcommand, Debug)]
 pub enum StudyCommand {
@@ -450,11 +461,12 @@ pub enum StudyCommand {
         /// Seed of the first replicate.
         #[arg(long, value_name = "S", default_value_t = 1)]
         seed: u64,
-        /// Add the tenodesis time-series scenarios (passive muscle forces,
-        /// gravity, joint damping and nothing hidden; simulated, about a
-        /// minute per replicate on one core).
-        #[arg(long)]
-        time_series: bool,
+        /// Which scenarios: the static designs (passive torques, moment
+        /// arms), the tenodesis time series (passive muscle forces, gravity,
+        /// joint damping and nothing hidden; simulated, about a minute per
+        /// replicate on one core), or all.
+        #[arg(long, value_enum, default_value_t = ScenariosArg::Static)]
+        scenarios: ScenariosArg,
         /// The model.
         #[command(flatten)]
         model: ModelArg,

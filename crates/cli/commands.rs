@@ -210,13 +210,13 @@ pub fn run(command: &Command) -> Result<Report> {
                 StudyCommand::HiddenEffects {
                     replicates,
                     seed,
-                    time_series,
+                    scenarios,
                     model,
                     json: _,
                 },
         } => {
             let m = load::model(model.model.as_deref())?;
-            crate::diagnose::study_hidden_effects(&m, *replicates, *seed, *time_series)
+            crate::diagnose::study_hidden_effects(&m, *replicates, *seed, *scenarios)
         }
         Command::ImportUrdf { file, out, json: _ } => {
             let m = load::from_urdf(file)?;

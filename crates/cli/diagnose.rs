@@ -4,7 +4,7 @@
 //! (inline SVG plots, no external resources).
 
 use crate::Report;
-use crate::args::ExperimentArg;
+use crate::args::{ExperimentArg, ScenariosArg};
 use crate::plot::{Bar, Series, bar_plot, line_plot, line_plot_in, scatter_plot};
 use anyhow::{Context, Result, anyhow, bail};
 use digitus_diagnose::compare::{Comparison, Point};
@@ -1622,7 +1622,7 @@ pub fn study_hidden_effects(
     model: &Model,
     replicates: usize,
     seed: u64,
-    time_series: bool,
+    scenarios: ScenariosArg,
 ) -> Result<Report> {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     use std::io::IsTerminal;
@@ -1642,10 +1642,11 @@ pub fn study_hidden_effects(
     );
     let start = std::time::Instant::now();
     let progress = |done: usize, _total: usize| bar.set_position(done as u64);
-    let mut scen = study::scenarios();
-    if time_series {
-        scen.extend(study::series_scenarios());
-    }
+    let scen = match scenarios {
+        ScenariosArg::Static => study::scenarios(),
+        ScenariosArg::TimeSeries => study::series_scenarios(),
+        ScenariosArg::All => [study::scenarios(), study::series_scenarios()].concat(),
+    };
     let s = study::study(model, &scen, replicates, seed, &progress)
         .context("the hidden-effects study")?;
     bar.finish_and_clear();

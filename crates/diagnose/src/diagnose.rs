@@ -435,8 +435,12 @@ impl<'a> Data<'a> {
                 let offsets = towards(&lin.offsets, &fit.offsets);
                 let slack = lin.slack + step * (fit.slack - lin.slack);
                 let trial = self.at_point(slack, &a)?;
-                let p = trial.simulated(&lin, &a, &offsets)?;
-                if trial.cost(&p, &offsets) < cost_here {
+                // a simulation that fails there (a step the integrator
+                // cannot take) rejects the step like a higher cost
+                let lower = trial
+                    .simulated(&lin, &a, &offsets)
+                    .is_ok_and(|p| trial.cost(&p, &offsets) < cost_here);
+                if lower {
                     accepted = Some((trial, a, offsets));
                     break;
                 }
@@ -867,23 +871,33 @@ impl Linear {
             rows: &rows,
             root_weights: vec![1.0; rows.len()],
         };
-        // a simulated amplitude is at least zero (the simulation of a time
-        // series needs it so); the others are free coefficients
+        // the amplitudes of a time series' simulated mechanisms are
+        // bounded: the model's own within their prior range, an added one
+        // between zero and twice its prior's upper end (a simulation needs
+        // them physical, and a model without a large effect would fit its
+        // own parameters to degenerate values); the others are free
+        // coefficients
         let simulated = simulated_columns();
-        let mut lower: Vec<Real> = free
-            .iter()
-            .map(|m| {
-                if data.design.has_series() && simulated.contains(m) {
-                    0.0
-                } else {
-                    -1e3
-                }
-            })
-            .collect();
+        let bounds = |m: usize| -> [Real; 2] {
+            if !(data.design.has_series() && simulated.contains(&m)) {
+                return [-1e3, 1e3];
+            }
+            let prior = mechanisms::find(MECHANISMS[m]).map_or([0.0, 1e3], |x| {
+                let p = &x.parameters[0];
+                [p.prior[0] / p.nominal, p.prior[1] / p.nominal]
+            });
+            if ev.present[m] > 0.0 {
+                prior
+            } else {
+                [0.0, 2.0 * prior[1]]
+            }
+        };
+        let mut lower: Vec<Real> = free.iter().map(|&m| bounds(m)[0]).collect();
+        let mut upper: Vec<Real> = free.iter().map(|&m| bounds(m)[1]).collect();
         let mut start: Vec<Real> = free
             .iter()
-            .zip(&lower)
-            .map(|(&m, l)| a0[m].max(*l))
+            .zip(lower.iter().zip(&upper))
+            .map(|(&m, (l, u))| a0[m].clamp(*l, *u))
             .collect();
         start.extend(
             self.offsets
@@ -891,7 +905,6 @@ impl Linear {
                 .map(|o| o.clamp(-max_offset, max_offset)),
         );
         lower.extend(vec![-max_offset; n_off]);
-        let mut upper = vec![1e3; free.len()];
         upper.extend(vec![max_offset; n_off]);
         if start.is_empty() {
             return Ok((a0.to_vec(), self.offsets.clone()));

@@ -125,3 +125,67 @@ fn the_bundled_example_is_the_generator_s_and_its_diagnosis_names_the_hidden_eff
         a.steps
     );
 }
+
+/// Time series: relaxed-finger tenodesis trials (forearm neutral, so that
+/// gravity barely acts on the MCP's flexion; 50 Hz) whose truth has the
+/// passive muscle forces, diagnosed by simulation with a model without
+/// them (the best candidate's refit only, to keep the test short). The
+/// hidden effect is named, and adding it brings
+/// the held-out error to the noise with the amplitude near the truth's
+/// (the amplitude times the strength nuisance; the slack-length nuisance
+/// of ±2 % moves it a little).
+#[test]
+fn a_tenodesis_time_series_names_the_passive_muscle_forces() {
+    use digitus_diagnose::diagnose::{Data, diagnose_data};
+    use digitus_diagnose::predict::{Evaluator, column};
+    use digitus_diagnose::synth::base_model;
+    let experiment = Experiment::Tenodesis {
+        forearms: vec!["neutral".into()],
+        rate_hz: 50.0,
+    };
+    let base = base_model(&hand::default_hand(), &experiment);
+    let spec = Spec {
+        experiment,
+        hidden: Some("muscle_passive".into()),
+        amplitude: Some(0.8),
+        noise: Noise::default(),
+        nuisance: true,
+        seed: 21,
+    };
+    let (set, truth) = synthesize(&base, &spec).unwrap_or_else(|e| panic!("{e}"));
+    // 2 s, 0.8 s and 0.6 s at 50 Hz, both ends sampled
+    assert_eq!(set.observations.len(), 101 + 41 + 31);
+    let ev = Evaluator::new(&base).unwrap_or_else(|e| panic!("{e}"));
+    let data = Data::new(&ev, &set).unwrap_or_else(|e| panic!("{e}"));
+    let options = Options {
+        confirm: 1,
+        ..Options::default()
+    };
+    let d = diagnose_data(&data, &options).unwrap_or_else(|e| panic!("{e}"));
+    let best = &d.candidates[0];
+    assert!(
+        matches!(&d.verdict, Verdict::Missing { mechanism, .. } if mechanism == "muscle_passive"),
+        "{:?}",
+        d.verdict
+    );
+    assert!(
+        d.baseline.heldout_rmse_over_sigma > 5.0,
+        "{}",
+        d.baseline.heldout_rmse_over_sigma
+    );
+    let after = best
+        .confirmed
+        .as_ref()
+        .unwrap_or_else(|| panic!("no refit"));
+    assert!(
+        after.heldout_rmse_over_sigma < 1.3,
+        "{}",
+        after.heldout_rmse_over_sigma
+    );
+    let a = after.amplitudes[column("muscle_passive").unwrap_or(0)];
+    let expected = truth.amplitude * truth.strength;
+    assert!(
+        (a / expected - 1.0).abs() < 0.15,
+        "amplitude {a} vs {expected}"
+    );
+}
