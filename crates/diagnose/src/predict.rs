@@ -90,7 +90,9 @@ pub struct Design {
     shapes: Vec<Shape>,
     /// Each posture's shape (index in `shapes`).
     shape_of: Vec<usize>,
-    /// Coordinates the postures list: those that get offsets.
+    /// Coordinates the postures list: those that get offsets; then, past
+    /// the model's coordinates (index n + k), the k-th start of a time
+    /// series' free coordinate (its first sample's error).
     pub offset_coordinates: Vec<usize>,
     /// The model restricted to the passive forces of the muscles that
     /// cross a coordinate whose torque is observed, compiled once with the
@@ -454,18 +456,34 @@ impl Evaluator {
         torque_coordinates.sort();
         torque_coordinates.dedup();
         let (shapes, shape_of) = shapes(&rows, &postures);
+        // each time series' free coordinates' starts: offsets of their own
+        // (indices past the coordinates')
+        let mut offset_names: Vec<String> = offsets.iter().map(|&c| names[c].to_string()).collect();
+        let first_start = sk.n_coordinates();
+        let mut start_names = Vec::new();
+        let series = SeriesTrials::new(
+            &self.base,
+            &self.model,
+            set,
+            &series_rows,
+            &self.available,
+            first_start,
+            &mut start_names,
+        )?;
+        offsets.extend((0..start_names.len()).map(|k| first_start + k));
+        offset_names.extend(start_names);
         let mut design = Design {
             rows,
             postures,
             shapes,
             shape_of,
-            offset_names: offsets.iter().map(|&c| names[c].to_string()).collect(),
+            offset_names,
             offset_coordinates: offsets,
             muscle_passive: None,
             passive_units: Vec::new(),
             slack: 1.0,
             torque_coordinates,
-            series: SeriesTrials::new(&self.base, &self.model, set, &series_rows, &self.available)?,
+            series,
             series_at: self.present.to_vec(),
         };
         design.muscle_passive = self.passive_variant(&design)?.map(Arc::new);

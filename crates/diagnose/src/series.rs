@@ -37,10 +37,11 @@ pub fn predict_trial(
     predict_shifted(model, set, trial, &[])
 }
 
-/// [`predict_trial`] with the prescribed coordinates shifted by joint-angle
-/// offsets: (coordinate index, δ [rad]) pairs, the true angle being the
-/// measured one plus δ (the diagnosis' offsets). Offsets of other
-/// coordinates are ignored: a free coordinate starts at its first sample.
+/// [`predict_trial`] with joint-angle offsets: (coordinate index, δ [rad])
+/// pairs. A prescribed coordinate's shifts its inputs (the true angle
+/// being the measured one plus δ, the diagnosis' offsets); a free
+/// coordinate's shifts its start from its first sample (that sample's
+/// error, which a fit estimates per trial). Others are ignored.
 pub fn predict_shifted(
     model: &CompiledModel,
     set: &MeasurementSet,
@@ -169,14 +170,20 @@ pub fn predict_shifted(
             let o = &set.observations[i];
             o.coordinate.as_deref() == Some(name.as_str()) && o.time == Some(t0)
         });
-        y0[f] = match start {
-            Some(&i) => set.observations[i].value,
-            None => {
-                return Err(unknown(format!(
-                    "free coordinate '{name}' has no sample at the start ({t0} s)"
-                )));
-            }
-        };
+        let shift: Real = offsets
+            .iter()
+            .filter(|(c, _)| *c == k)
+            .map(|(_, d)| d)
+            .sum();
+        y0[f] = shift
+            + match start {
+                Some(&i) => set.observations[i].value,
+                None => {
+                    return Err(unknown(format!(
+                        "free coordinate '{name}' has no sample at the start ({t0} s)"
+                    )));
+                }
+            };
     }
     let options = OdeOptions {
         relative_tolerance: TOLERANCE,
@@ -260,19 +267,26 @@ struct SeriesTrial {
     rows: Vec<usize>,
     /// The coordinates it prescribes (their offsets shift its inputs).
     prescribed: Vec<usize>,
+    /// Its free coordinates' starts: (the design's offset index, the
+    /// coordinate) per free coordinate.
+    starts: Vec<(usize, usize)>,
 }
 
 impl SeriesTrials {
     /// The time-series trials of `set` whose observations are the design
     /// rows `row_of` gives (observation index → row), simulated with
     /// `model` restricted to the muscles crossing their free coordinates;
-    /// `available` the columns the model can compute.
+    /// `available` the columns the model can compute. Each trial's free
+    /// coordinates' starts get offsets of their own, numbered from
+    /// `first_start` on; their names are pushed to `start_names`.
     pub(crate) fn new(
         model: &Model,
         compiled: &CompiledModel,
         set: &MeasurementSet,
         row_of: &HashMap<usize, usize>,
         available: &[bool],
+        first_start: usize,
+        start_names: &mut Vec<String>,
     ) -> Result<Option<Self>, PredictError> {
         let sk = &compiled.skeleton;
         let mut trials = Vec::new();
@@ -316,14 +330,19 @@ impl SeriesTrials {
                 .iter()
                 .map(index)
                 .collect::<Result<_, _>>()?;
+            let mut starts = Vec::new();
             for f in &motion.free {
-                free_coordinates.push(index(f)?);
+                let c = index(f)?;
+                free_coordinates.push(c);
+                starts.push((first_start + start_names.len(), c));
+                start_names.push(format!("{f}.start[{}]", trial.id));
             }
             // the predictions come in observation order
             trials.push(SeriesTrial {
                 set: Arc::new(alone),
                 rows: observations.iter().map(|i| row_of[i]).collect(),
                 prescribed,
+                starts,
             });
         }
         if trials.is_empty() {
@@ -420,11 +439,16 @@ impl SeriesTrials {
         offsets: &[(usize, Real)],
     ) -> Result<Arc<Vec<Real>>, String> {
         let trial = &self.trials[t];
-        let shifts: Vec<(usize, Real)> = offsets
+        let mut shifts: Vec<(usize, Real)> = offsets
             .iter()
             .copied()
             .filter(|(c, _)| trial.prescribed.contains(c))
             .collect();
+        for &(k, c) in &trial.starts {
+            if let Some(&(_, d)) = offsets.iter().find(|(o, _)| *o == k) {
+                shifts.push((c, d));
+            }
+        }
         let mut key = vec![t as u64, slack.to_bits()];
         key.extend(self.columns.iter().map(|&m| a[m].to_bits()));
         key.extend(shifts.iter().flat_map(|(c, d)| [*c as u64, d.to_bits()]));
