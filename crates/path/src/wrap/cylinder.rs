@@ -134,7 +134,7 @@ fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     Ok(Wrap::closed_form(
         enter,
         exit,
-        (arc / l2) * l2.hypot(dz),
+        (arc / l2) * (l2 * l2 + dz * dz).sqrt(),
         cw.theta,
         sense,
     ))

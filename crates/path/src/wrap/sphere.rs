@@ -54,9 +54,14 @@ pub(super) struct CircleWrap {
 /// T₁ = r/|A|² (r A + s l_A A⊥),   T₂ = r/|B|² (r B − s l_B B⊥),
 /// l_P = √(|P|² − r²),  A⊥ = (−A_y, A_x),
 /// θ = ψ − α_A − α_B  if s = sign(A × B) (the near side), else 2π − ψ − α_A − α_B,
-/// ψ = atan2(|A × B|, A·B),  α_P = atan2(l_P, r)
+/// ψ = arg(A·B + i|A × B|) ∈ [0, π],  α_P = arg(r + i l_P) ∈ [0, π/2)
 /// ```
-/// (`A × B = 0`: the near side is counter-clockwise.)
+/// (`A × B = 0`: the near side is counter-clockwise.) The angles are added
+/// as arguments of complex numbers, which multiply, so that one atan2
+/// gives the sum: ψ − α_A − α_B = arg(z_ψ z̄_A z̄_B) on the near side (in
+/// (−π, π], atan2's range), and φ = arg(z_ψ z_A z_B) ≡ ψ + α_A + α_B
+/// (mod 2π) on the other, θ = 2π − φ for φ ≥ 0, −φ for φ < 0 (the sum lies
+/// in [0, 2π)).
 pub(super) fn circle_wrap(r: Real, a: &Vec2, b: &Vec2, sense: Real) -> CircleWrap {
     let da2 = a.norm_squared();
     let db2 = b.norm_squared();
@@ -66,13 +71,18 @@ pub(super) fn circle_wrap(r: Real, a: &Vec2, b: &Vec2, sense: Real) -> CircleWra
     let t1 = (a * r + perp(a) * (sense * la)) * (r / da2);
     let t2 = (b * r - perp(b) * (sense * lb)) * (r / db2);
     let c = cross2(a, b);
-    let psi = c.abs().atan2(a.dot(b));
     let near = if c >= 0.0 { 1.0 } else { -1.0 };
-    let alphas = la.atan2(r) + lb.atan2(r);
-    let theta = if sense == near {
-        psi - alphas
+    // z_ψ (z̄_A z̄_B on the near side, z_A z_B on the other): s = −1 conjugates
+    let s = if sense == near { -1.0 } else { 1.0 };
+    let times = |(x, y): (Real, Real), l: Real| (x * r - y * (s * l), y * r + x * (s * l));
+    let (x, y) = times(times((a.dot(b), c.abs()), la), lb);
+    let phi = y.atan2(x);
+    let theta = if s < 0.0 {
+        phi
+    } else if phi >= 0.0 {
+        TAU - phi
     } else {
-        TAU - psi - alphas
+        -phi
     };
     CircleWrap {
         t1,
