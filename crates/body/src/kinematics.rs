@@ -9,7 +9,7 @@
 use crate::error::BodyError;
 use crate::skeleton::{AxisMotion, CoordinateIndex, LandmarkIndex, SegmentIndex, Skeleton, Source};
 use digitus_math::spatial::Motion;
-use digitus_math::{DMat, Iso3, Real, Unit3, Vec3};
+use digitus_math::{DMat, Iso3, IsoMat3, Real, Unit3, Vec3, iso_mat};
 use nalgebra::{Translation3, UnitQuaternion};
 
 /// Where node `i` belongs in `open` (sorted by node index): after every
@@ -34,6 +34,9 @@ pub struct Poses {
     pub(crate) q: Vec<Real>,
     /// World pose of every node.
     pub(crate) nodes: Vec<Iso3>,
+    /// World pose of every segment frame with its rotation as a matrix, for
+    /// the many points mapped by it.
+    pub(crate) segments: Vec<IsoMat3>,
     /// World motion subspace of every axis.
     pub(crate) subspace: Vec<Motion>,
     /// (a, ∂a/∂q, ∂²a/∂q², independent coordinate) of every axis.
@@ -64,6 +67,7 @@ impl Skeleton {
         let Poses {
             q: qc,
             nodes,
+            segments,
             subspace,
             axis,
         } = poses;
@@ -109,6 +113,8 @@ impl Skeleton {
             };
             nodes.push(pose);
         }
+        segments.clear();
+        segments.extend(self.segment_node.iter().map(|&n| iso_mat(&nodes[n])));
         Ok(())
     }
 
@@ -127,10 +133,18 @@ impl Skeleton {
         )
     }
 
-    /// World position of a point given in a segment frame [m].
+    /// World pose of a segment frame with its rotation as a matrix,
+    /// x_gb = (R_gb, t_gb) (see [`IsoMat3`]).
+    #[inline]
+    pub fn segment_frame<'p>(&self, poses: &'p Poses, s: SegmentIndex) -> &'p IsoMat3 {
+        &poses.segments[s.0]
+    }
+
+    /// World position of a point given in a segment frame [m],
+    /// p_g = R_gb p_b + t_gb.
     #[inline]
     pub fn point_position(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> Vec3 {
-        (poses.nodes[self.segment_node[s.0]] * nalgebra::Point3::from(*p_b)).coords
+        (poses.segments[s.0] * nalgebra::Point3::from(*p_b)).coords
     }
 
     /// World centre of mass of a segment [m].

@@ -28,6 +28,18 @@ pub type Rot3 = nalgebra::Rotation3<Real>;
 pub type Unit3 = nalgebra::Unit<Vec3>;
 /// A rigid pose (rotation then translation); `x_ab * p_b = p_a`.
 pub type Iso3 = nalgebra::Isometry3<Real>;
+/// A rigid pose with its rotation as a 3x3 matrix, p_a = R_ab p_b + t_ab:
+/// 9 multiplications a point, against 18 for the unit quaternion of an
+/// [`Iso3`] (nalgebra's q v = v + w t + q⃗ × t, t = 2 q⃗ × v); for frames
+/// that map many points.
+pub type IsoMat3 = nalgebra::IsometryMatrix3<Real>;
+
+/// `x` with its rotation as a matrix, R = the rotation matrix of the unit
+/// quaternion (the same pose to rounding).
+#[inline]
+pub fn iso_mat(x: &Iso3) -> IsoMat3 {
+    IsoMat3::from_parts(x.translation, x.rotation.to_rotation_matrix())
+}
 /// A dense matrix.
 pub type DMat = nalgebra::DMatrix<Real>;
 /// A dense vector.

@@ -5,20 +5,22 @@
 //! ```
 //! The obstacles of different muscles that ride on one segment in one frame
 //! (the crossings of one joint) share their world frame
-//! x_g,obstacle = x_g,segment · frame, computed once a posture; the buffers
+//! x_g,obstacle = x_g,segment · frame (rotations as matrices, which map the
+//! wrap's points), computed once a posture; the buffers
 //! keep their memory between postures, never a result.
 
 use crate::model::{CompiledModel, MuscleGeometry};
 use digitus_body::{Poses, SegmentIndex};
-use digitus_math::{Iso3, Real};
+use digitus_math::{Iso3, IsoMat3, Real, iso_mat};
 use digitus_path::{Path, PathError, PathState, tendon_point};
 
 /// The obstacle frames of a compiled model's muscles, each distinct
 /// (segment, frame) once.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct FramePlan {
-    /// The distinct (segment, frame in the segment) pairs.
-    unique: Vec<(SegmentIndex, Iso3)>,
+    /// The distinct (segment, frame in the segment) pairs, with the frame
+    /// as a matrix (`iso_mat`).
+    unique: Vec<(SegmentIndex, Iso3, IsoMat3)>,
     /// For each obstacle of every muscle, in order: its entry of `unique`.
     which: Vec<usize>,
     /// Muscle m's obstacles are `which[offsets[m]..offsets[m + 1]]`.
@@ -34,11 +36,11 @@ impl FramePlan {
         };
         for path in paths {
             for o in &path.obstacles {
-                let key = (o.obstacle.segment, o.obstacle.frame);
-                let u = match plan.unique.iter().position(|k| *k == key) {
+                let (s, frame) = (o.obstacle.segment, o.obstacle.frame);
+                let u = match plan.unique.iter().position(|k| (k.0, k.1) == (s, frame)) {
                     Some(u) => u,
                     None => {
-                        plan.unique.push(key);
+                        plan.unique.push((s, frame, iso_mat(&frame)));
                         plan.unique.len() - 1
                     }
                 };
@@ -59,9 +61,9 @@ pub struct GeometryBuffers {
     /// The geometry of every muscle, in the model's order.
     geometries: Vec<MuscleGeometry>,
     /// World frames of the plan's distinct obstacle frames.
-    world: Vec<Iso3>,
+    world: Vec<IsoMat3>,
     /// World frames of every muscle's obstacles, in order.
-    frames: Vec<Iso3>,
+    frames: Vec<IsoMat3>,
     /// Muscle m's obstacle frames start at `starts[m]` in `frames`.
     starts: Vec<usize>,
     /// Muscles evaluated at this posture.
@@ -89,8 +91,9 @@ impl GeometryBuffers {
         let sk = &model.skeleton;
         let plan = &model.frame_plan;
         self.world.clear();
-        for (s, frame) in &plan.unique {
-            self.world.push(sk.segment_pose(poses, *s) * frame);
+        // as Path::evaluate_into computes them (bit for bit)
+        for (s, _, frame) in &plan.unique {
+            self.world.push(sk.segment_frame(poses, *s) * frame);
         }
         self.frames.clear();
         self.starts.clear();
@@ -104,8 +107,10 @@ impl GeometryBuffers {
             for (j, po) in obstacles.iter().enumerate() {
                 let o = &po.obstacle;
                 let x = match planned.get(j).map(|&u| (u, &plan.unique[u])) {
-                    Some((u, (s, frame))) if *s == o.segment && *frame == o.frame => self.world[u],
-                    _ => sk.segment_pose(poses, o.segment) * o.frame,
+                    Some((u, (s, frame, _))) if *s == o.segment && *frame == o.frame => {
+                        self.world[u]
+                    }
+                    _ => sk.segment_frame(poses, o.segment) * iso_mat(&o.frame),
                 };
                 self.frames.push(x);
             }
@@ -219,7 +224,7 @@ impl CompiledModel {
         &self,
         poses: &Poses,
         m: usize,
-        frames: Option<&[Iso3]>,
+        frames: Option<&[IsoMat3]>,
         g: &mut MuscleGeometry,
     ) -> Result<(), PathError> {
         let sk = &self.skeleton;
@@ -242,7 +247,7 @@ impl CompiledModel {
     pub(crate) fn tendon_origin_geometry_into(
         &self,
         poses: &Poses,
-        (m, frames): (usize, Option<&[Iso3]>),
+        (m, frames): (usize, Option<&[IsoMat3]>),
         (host, distal, host_state): (usize, Real, &PathState),
         origin_slides: bool,
         g: &mut MuscleGeometry,

@@ -25,7 +25,7 @@ use crate::shape::Shape;
 use crate::wrap::{WarmStart, Wrap, WrapError, WrapQuery, wrap};
 use digitus_body::{CoordinateIndex, Poses, SegmentIndex, Skeleton};
 use digitus_math::function::Function;
-use digitus_math::{DMat, Iso3, Real, Vec3};
+use digitus_math::{DMat, Iso3, IsoMat3, Real, Vec3, iso_mat};
 
 /// Where a path point is and when it is part of the path.
 #[derive(Clone, Debug, PartialEq)]
@@ -337,15 +337,15 @@ impl Path {
     /// reused (no allocation once they are large enough). `frames`, when
     /// given, are the world frames of the path's obstacles in order,
     /// x_g,obstacle = x_g,segment · frame (computed as
-    /// `sk.segment_pose(poses, segment) * frame`, so that a caller can
-    /// share them between paths with the same obstacle frames); otherwise
-    /// they are computed here. On error `state` holds a partial evaluation.
+    /// `sk.segment_frame(poses, segment) * iso_mat(&frame)`, so that a
+    /// caller can share them between paths with the same obstacle frames);
+    /// otherwise they are computed here. On error `state` holds a partial evaluation.
     pub fn evaluate_into(
         &self,
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<Vec3>,
-        frames: Option<&[Iso3]>,
+        frames: Option<&[IsoMat3]>,
         warm: Option<&mut PathWarm>,
         state: &mut PathState,
     ) -> Result<(), PathError> {
@@ -362,7 +362,7 @@ impl Path {
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<(Vec3, Option<&DMat>)>,
-        frames: Option<&[Iso3]>,
+        frames: Option<&[IsoMat3]>,
         state: &mut PathState,
         grad: &mut Vec<Real>,
     ) -> Result<(), PathError> {
@@ -379,7 +379,7 @@ impl Path {
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<Vec3>,
-        frames: Option<&[Iso3]>,
+        frames: Option<&[IsoMat3]>,
         mut warm: Option<&mut PathWarm>,
         state: &mut PathState,
     ) -> Result<(), PathError> {
@@ -497,9 +497,9 @@ impl Path {
 
     /// World frame of obstacle `j`.
     #[inline]
-    fn obstacle_frame(&self, sk: &Skeleton, poses: &Poses, j: usize) -> Iso3 {
+    fn obstacle_frame(&self, sk: &Skeleton, poses: &Poses, j: usize) -> IsoMat3 {
         let o = &self.obstacles[j].obstacle;
-        sk.segment_pose(poses, o.segment) * o.frame
+        sk.segment_frame(poses, o.segment) * iso_mat(&o.frame)
     }
 
     /// The wrap query of obstacle `j` (world frame `x`) between world
@@ -508,7 +508,7 @@ impl Path {
     fn query<'w>(
         &self,
         j: usize,
-        x: &Iso3,
+        x: &IsoMat3,
         a: &Vec3,
         b: &Vec3,
         warm: Option<&'w WarmStart>,
@@ -527,7 +527,7 @@ impl Path {
     fn wrap_obstacle(
         &self,
         j: usize,
-        x: &Iso3,
+        x: &IsoMat3,
         a: &Vec3,
         b: &Vec3,
         warm: Option<&WarmStart>,
@@ -565,7 +565,7 @@ impl Path {
         &self,
         j: usize,
         w: &Wrap,
-        x: &Iso3,
+        x: &IsoMat3,
         nodes: &mut Vec<Node>,
         contacts: &mut Vec<Contact>,
         warm: Option<&mut PathWarm>,
@@ -614,13 +614,13 @@ impl Path {
     /// neighbours' current contact points until they settle.
     fn solve_stretch(
         &self,
-        frame: &impl Fn(usize) -> Iso3,
+        frame: &impl Fn(usize) -> IsoMat3,
         obs: &[usize],
         start: Vec3,
         end: Vec3,
         warm: Option<&PathWarm>,
-    ) -> Result<(Vec<(Wrap, Iso3)>, usize), PathError> {
-        let frames: Vec<Iso3> = obs.iter().map(|&j| frame(j)).collect();
+    ) -> Result<(Vec<(Wrap, IsoMat3)>, usize), PathError> {
+        let frames: Vec<IsoMat3> = obs.iter().map(|&j| frame(j)).collect();
         let solve = |n: usize, a: &Vec3, b: &Vec3, w: Option<&WarmStart>| {
             self.wrap_obstacle(obs[n], &frames[n], a, b, w)
         };
@@ -767,7 +767,7 @@ impl Path {
             if w.norm_squared() == 0.0 || (k == 0 && tendon_origin) {
                 continue;
             }
-            let x = sk.segment_pose(poses, node.segment);
+            let x = sk.segment_frame(poses, node.segment);
             for (axis, c) in components.iter().enumerate() {
                 if let Some((coord, f)) = c {
                     let mut dir = Vec3::zeros();
@@ -924,7 +924,7 @@ pub fn tendon_point(
             let d_a = from_end + piece;
             let position = a.position + e * (d_a - distal_length);
             let jac = |node: &Node| {
-                let x = sk.segment_pose(poses, node.segment);
+                let x = sk.segment_frame(poses, node.segment);
                 let local = x
                     .inverse_transform_point(&nalgebra::Point3::from(node.position))
                     .coords;
