@@ -219,7 +219,9 @@ const STACK_NODES: usize = 32;
 /// Maximum sweeps of the coupled solve of consecutive obstacles.
 const MAX_SWEEPS: usize = 200;
 
-#[inline]
+// (inlined: called for every active point, a call costs about as much as
+// the transform)
+#[inline(always)]
 fn point_world(sk: &Skeleton, poses: &Poses, p: &PathPoint) -> Vec3 {
     match &p.kind {
         PointKind::Moving { components } => {

@@ -103,6 +103,7 @@ pub(super) fn wrap_cylinder_checked(
 }
 
 /// The infinite cylinder (module doc).
+#[inline(always)]
 fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let (a, b) = (q.a, q.b);
     let (a2, b2) = (Vec2::new(a.x, a.y), Vec2::new(b.x, b.y));

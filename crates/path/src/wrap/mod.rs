@@ -258,6 +258,9 @@ pub(crate) fn root_at_least(x: Real, r: Real) -> bool {
 }
 
 /// Wrap over any shape.
+// (inlined into the path's two calls: the result, a Wrap, is then
+// written where it is read instead of copied out of a call)
+#[inline(always)]
 pub fn wrap(shape: &Shape, q: &WrapQuery) -> Result<Wrap, WrapError> {
     if !(q.a.iter().chain(q.b.iter()).all(|x| x.is_finite())
         && q.hint.is_none_or(|h| h.iter().all(|x| x.is_finite())))

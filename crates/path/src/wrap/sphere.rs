@@ -62,6 +62,7 @@ pub(super) struct CircleWrap {
 /// (−π, π], atan2's range), and φ = arg(z_ψ z_A z_B) ≡ ψ + α_A + α_B
 /// (mod 2π) on the other, θ = 2π − φ for φ ≥ 0, −φ for φ < 0 (the sum lies
 /// in [0, 2π)).
+#[inline(always)]
 pub(super) fn circle_wrap(r: Real, a: &Vec2, b: &Vec2, sense: Real) -> CircleWrap {
     let da2 = a.norm_squared();
     let db2 = b.norm_squared();
