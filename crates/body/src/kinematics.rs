@@ -355,18 +355,36 @@ impl Skeleton {
     pub fn point_jacobian(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> DMat {
         let p = self.point_position(poses, s, p_b);
         let mut j = DMat::zeros(3, self.n_coordinates());
-        // the axes from the segment up to the root (as ancestor_axes)
-        let mut n = Some(self.segment_node[s.0]);
-        while let Some(i) = n {
-            if let Some(k) = self.nodes[i].axis {
-                let (_, da, _, c) = poses.axis[k];
-                let v = poses.subspace[k].point_velocity(&p) * da;
-                for r in 0..3 {
-                    j[(r, c)] += v[r];
-                }
+        for (c, v) in self.point_velocities(poses, s, p) {
+            for r in 0..3 {
+                j[(r, c)] += v[r];
             }
-            n = self.nodes[i].parent;
         }
         j
+    }
+
+    /// The columns of the Jacobian of a point fixed on segment `s` at world
+    /// position `p` [m], one for each axis between the segment and the
+    /// root: (independent coordinate c, ∂p/∂q_c = ∂a/∂q_c (v_O + ω × p)
+    /// [m/rad or m/m]); a coordinate that drives several axes comes once
+    /// for each (their columns add).
+    pub fn point_velocities<'a>(
+        &'a self,
+        poses: &'a Poses,
+        s: SegmentIndex,
+        p: Vec3,
+    ) -> impl Iterator<Item = (usize, Vec3)> + 'a {
+        // the axes from the segment up to the root (as ancestor_axes)
+        let mut n = Some(self.segment_node[s.0]);
+        std::iter::from_fn(move || {
+            while let Some(i) = n {
+                n = self.nodes[i].parent;
+                if let Some(k) = self.nodes[i].axis {
+                    let (_, da, _, c) = poses.axis[k];
+                    return Some((c, poses.subspace[k].point_velocity(&p) * da));
+                }
+            }
+            None
+        })
     }
 }

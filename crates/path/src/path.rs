@@ -25,7 +25,7 @@ use crate::shape::Shape;
 use crate::wrap::{WarmStart, Wrap, WrapError, WrapQuery, wrap};
 use digitus_body::{CoordinateIndex, Poses, SegmentIndex, Skeleton};
 use digitus_math::function::Function;
-use digitus_math::{DMat, Iso3, IsoMat3, Real, Vec3, iso_mat};
+use digitus_math::{DMat, Iso3, IsoMat3, Mat3, Real, Vec3, iso_mat};
 
 /// Where a path point is and when it is part of the path.
 #[derive(Clone, Debug, PartialEq)]
@@ -925,28 +925,27 @@ pub fn tendon_point(
             let e = d / len;
             let d_a = from_end + piece;
             let position = a.position + e * (d_a - distal_length);
-            let jac = |node: &Node| {
-                let x = sk.segment_frame(poses, node.segment);
-                let local = x
-                    .inverse_transform_point(&nalgebra::Point3::from(node.position))
-                    .coords;
-                sk.point_jacobian(poses, node.segment, &local)
-            };
-            let (ja, jb) = (jac(a), jac(b));
             // ∂D_a/∂q: the gradient of the distal sub-path from node a
             let mut dd = Vec::new();
             host.nodes_gradient(sk, poses, &nodes[k..], None, &mut dd);
-            let proj = nalgebra::Matrix3::identity() - e * e.transpose();
-            let inv_len = 1.0 / len;
-            let mut jacobian = ja;
-            for c in 0..sk.n_coordinates() {
-                // column c of (J_b − J_a)/|b − a|
-                let rel = |r: usize| (jb[(r, c)] - jacobian[(r, c)]) * inv_len;
-                let col = Vec3::new(rel(0), rel(1), rel(2));
-                let v = e * dd[c] + proj * col * (d_a - distal_length);
+            // ∂x/∂q = (1 − B) J_a + B J_b + ê ∂D_a/∂q, B = (D_a − s)/|b − a| (1 − êêᵀ),
+            // by the columns of J_a and J_b that are not zero
+            let to_b = (Mat3::identity() - e * e.transpose()) * ((d_a - distal_length) / len);
+            let to_a = Mat3::identity() - to_b;
+            let mut jacobian = DMat::zeros(3, sk.n_coordinates());
+            let mut add = |c: usize, v: Vec3| {
                 for r in 0..3 {
                     jacobian[(r, c)] += v[r];
                 }
+            };
+            for (c, v) in sk.point_velocities(poses, a.segment, a.position) {
+                add(c, to_a * v);
+            }
+            for (c, v) in sk.point_velocities(poses, b.segment, b.position) {
+                add(c, to_b * v);
+            }
+            for (c, d) in dd.iter().enumerate() {
+                add(c, e * *d);
             }
             let exact = a.point.is_some() && b.point.is_some();
             return Ok(TendonPoint {
