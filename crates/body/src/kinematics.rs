@@ -61,7 +61,8 @@ impl Skeleton {
 
     /// [`Self::poses`] written into `poses`, whose buffers are reused (no
     /// allocation once they have the skeleton's sizes): x_g,n for every
-    /// node, S for every axis. On error `poses` is left unchanged.
+    /// node (and for every segment frame as an [`IsoMat3`]), S for every
+    /// axis. On error `poses` is left unchanged.
     pub fn poses_into(&self, q: &[Real], poses: &mut Poses) -> Result<(), BodyError> {
         self.check_input("q", q)?;
         let Poses {
