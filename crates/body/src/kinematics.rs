@@ -9,7 +9,7 @@
 use crate::error::BodyError;
 use crate::skeleton::{AxisMotion, CoordinateIndex, LandmarkIndex, SegmentIndex, Skeleton, Source};
 use digitus_math::spatial::Motion;
-use digitus_math::{DMat, Iso3, Real, Unit3, Vec3};
+use digitus_math::{DMat, Iso3, IsoMat3, Real, Unit3, Vec3, iso_mat};
 use nalgebra::{Translation3, UnitQuaternion};
 
 /// Where node `i` belongs in `open` (sorted by node index): after every
@@ -34,6 +34,9 @@ pub struct Poses {
     pub(crate) q: Vec<Real>,
     /// World pose of every node.
     pub(crate) nodes: Vec<Iso3>,
+    /// World pose of every segment frame with its rotation as a matrix, for
+    /// the many points mapped by it.
+    pub(crate) segments: Vec<IsoMat3>,
     /// World motion subspace of every axis.
     pub(crate) subspace: Vec<Motion>,
     /// (a, ∂a/∂q, ∂²a/∂q², independent coordinate) of every axis.
@@ -58,12 +61,14 @@ impl Skeleton {
 
     /// [`Self::poses`] written into `poses`, whose buffers are reused (no
     /// allocation once they have the skeleton's sizes): x_g,n for every
-    /// node, S for every axis. On error `poses` is left unchanged.
+    /// node (and for every segment frame as an [`IsoMat3`]), S for every
+    /// axis. On error `poses` is left unchanged.
     pub fn poses_into(&self, q: &[Real], poses: &mut Poses) -> Result<(), BodyError> {
         self.check_input("q", q)?;
         let Poses {
             q: qc,
             nodes,
+            segments,
             subspace,
             axis,
         } = poses;
@@ -109,6 +114,8 @@ impl Skeleton {
             };
             nodes.push(pose);
         }
+        segments.clear();
+        segments.extend(self.segment_node.iter().map(|&n| iso_mat(&nodes[n])));
         Ok(())
     }
 
@@ -127,10 +134,18 @@ impl Skeleton {
         )
     }
 
-    /// World position of a point given in a segment frame [m].
+    /// World pose of a segment frame with its rotation as a matrix,
+    /// x_gb = (R_gb, t_gb) (see [`IsoMat3`]).
+    #[inline]
+    pub fn segment_frame<'p>(&self, poses: &'p Poses, s: SegmentIndex) -> &'p IsoMat3 {
+        &poses.segments[s.0]
+    }
+
+    /// World position of a point given in a segment frame [m],
+    /// p_g = R_gb p_b + t_gb.
     #[inline]
     pub fn point_position(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> Vec3 {
-        (poses.nodes[self.segment_node[s.0]] * nalgebra::Point3::from(*p_b)).coords
+        (poses.segments[s.0] * nalgebra::Point3::from(*p_b)).coords
     }
 
     /// World centre of mass of a segment [m].
@@ -341,18 +356,36 @@ impl Skeleton {
     pub fn point_jacobian(&self, poses: &Poses, s: SegmentIndex, p_b: &Vec3) -> DMat {
         let p = self.point_position(poses, s, p_b);
         let mut j = DMat::zeros(3, self.n_coordinates());
-        // the axes from the segment up to the root (as ancestor_axes)
-        let mut n = Some(self.segment_node[s.0]);
-        while let Some(i) = n {
-            if let Some(k) = self.nodes[i].axis {
-                let (_, da, _, c) = poses.axis[k];
-                let v = poses.subspace[k].point_velocity(&p) * da;
-                for r in 0..3 {
-                    j[(r, c)] += v[r];
-                }
+        for (c, v) in self.point_velocities(poses, s, p) {
+            for r in 0..3 {
+                j[(r, c)] += v[r];
             }
-            n = self.nodes[i].parent;
         }
         j
+    }
+
+    /// The columns of the Jacobian of a point fixed on segment `s` at world
+    /// position `p` [m], one for each axis between the segment and the
+    /// root: (independent coordinate c, ∂p/∂q_c = ∂a/∂q_c (v_O + ω × p)
+    /// [m/rad or m/m]); a coordinate that drives several axes comes once
+    /// for each (their columns add).
+    pub fn point_velocities<'a>(
+        &'a self,
+        poses: &'a Poses,
+        s: SegmentIndex,
+        p: Vec3,
+    ) -> impl Iterator<Item = (usize, Vec3)> + 'a {
+        // the axes from the segment up to the root (as ancestor_axes)
+        let mut n = Some(self.segment_node[s.0]);
+        std::iter::from_fn(move || {
+            while let Some(i) = n {
+                n = self.nodes[i].parent;
+                if let Some(k) = self.nodes[i].axis {
+                    let (_, da, _, c) = poses.axis[k];
+                    return Some((c, poses.subspace[k].point_velocity(&p) * da));
+                }
+            }
+            None
+        })
     }
 }

@@ -25,7 +25,7 @@ use crate::shape::Shape;
 use crate::wrap::{WarmStart, Wrap, WrapError, WrapQuery, wrap};
 use digitus_body::{CoordinateIndex, Poses, SegmentIndex, Skeleton};
 use digitus_math::function::Function;
-use digitus_math::{DMat, Iso3, Real, Vec3};
+use digitus_math::{DMat, Iso3, IsoMat3, Mat3, Real, Vec3, iso_mat};
 
 /// Where a path point is and when it is part of the path.
 #[derive(Clone, Debug, PartialEq)]
@@ -219,7 +219,9 @@ const STACK_NODES: usize = 32;
 /// Maximum sweeps of the coupled solve of consecutive obstacles.
 const MAX_SWEEPS: usize = 200;
 
-#[inline]
+// (inlined: called for every active point, a call costs about as much as
+// the transform)
+#[inline(always)]
 fn point_world(sk: &Skeleton, poses: &Poses, p: &PathPoint) -> Vec3 {
     match &p.kind {
         PointKind::Moving { components } => {
@@ -337,15 +339,15 @@ impl Path {
     /// reused (no allocation once they are large enough). `frames`, when
     /// given, are the world frames of the path's obstacles in order,
     /// x_g,obstacle = x_g,segment · frame (computed as
-    /// `sk.segment_pose(poses, segment) * frame`, so that a caller can
-    /// share them between paths with the same obstacle frames); otherwise
-    /// they are computed here. On error `state` holds a partial evaluation.
+    /// `sk.segment_frame(poses, segment) * iso_mat(&frame)`, so that a
+    /// caller can share them between paths with the same obstacle frames);
+    /// otherwise they are computed here. On error `state` holds a partial evaluation.
     pub fn evaluate_into(
         &self,
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<Vec3>,
-        frames: Option<&[Iso3]>,
+        frames: Option<&[IsoMat3]>,
         warm: Option<&mut PathWarm>,
         state: &mut PathState,
     ) -> Result<(), PathError> {
@@ -362,7 +364,7 @@ impl Path {
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<(Vec3, Option<&DMat>)>,
-        frames: Option<&[Iso3]>,
+        frames: Option<&[IsoMat3]>,
         state: &mut PathState,
         grad: &mut Vec<Real>,
     ) -> Result<(), PathError> {
@@ -379,7 +381,7 @@ impl Path {
         sk: &Skeleton,
         poses: &Poses,
         origin: Option<Vec3>,
-        frames: Option<&[Iso3]>,
+        frames: Option<&[IsoMat3]>,
         mut warm: Option<&mut PathWarm>,
         state: &mut PathState,
     ) -> Result<(), PathError> {
@@ -497,9 +499,9 @@ impl Path {
 
     /// World frame of obstacle `j`.
     #[inline]
-    fn obstacle_frame(&self, sk: &Skeleton, poses: &Poses, j: usize) -> Iso3 {
+    fn obstacle_frame(&self, sk: &Skeleton, poses: &Poses, j: usize) -> IsoMat3 {
         let o = &self.obstacles[j].obstacle;
-        sk.segment_pose(poses, o.segment) * o.frame
+        sk.segment_frame(poses, o.segment) * iso_mat(&o.frame)
     }
 
     /// The wrap query of obstacle `j` (world frame `x`) between world
@@ -508,7 +510,7 @@ impl Path {
     fn query<'w>(
         &self,
         j: usize,
-        x: &Iso3,
+        x: &IsoMat3,
         a: &Vec3,
         b: &Vec3,
         warm: Option<&'w WarmStart>,
@@ -527,7 +529,7 @@ impl Path {
     fn wrap_obstacle(
         &self,
         j: usize,
-        x: &Iso3,
+        x: &IsoMat3,
         a: &Vec3,
         b: &Vec3,
         warm: Option<&WarmStart>,
@@ -565,7 +567,7 @@ impl Path {
         &self,
         j: usize,
         w: &Wrap,
-        x: &Iso3,
+        x: &IsoMat3,
         nodes: &mut Vec<Node>,
         contacts: &mut Vec<Contact>,
         warm: Option<&mut PathWarm>,
@@ -614,13 +616,13 @@ impl Path {
     /// neighbours' current contact points until they settle.
     fn solve_stretch(
         &self,
-        frame: &impl Fn(usize) -> Iso3,
+        frame: &impl Fn(usize) -> IsoMat3,
         obs: &[usize],
         start: Vec3,
         end: Vec3,
         warm: Option<&PathWarm>,
-    ) -> Result<(Vec<(Wrap, Iso3)>, usize), PathError> {
-        let frames: Vec<Iso3> = obs.iter().map(|&j| frame(j)).collect();
+    ) -> Result<(Vec<(Wrap, IsoMat3)>, usize), PathError> {
+        let frames: Vec<IsoMat3> = obs.iter().map(|&j| frame(j)).collect();
         let solve = |n: usize, a: &Vec3, b: &Vec3, w: Option<&WarmStart>| {
             self.wrap_obstacle(obs[n], &frames[n], a, b, w)
         };
@@ -767,7 +769,7 @@ impl Path {
             if w.norm_squared() == 0.0 || (k == 0 && tendon_origin) {
                 continue;
             }
-            let x = sk.segment_pose(poses, node.segment);
+            let x = sk.segment_frame(poses, node.segment);
             for (axis, c) in components.iter().enumerate() {
                 if let Some((coord, f)) = c {
                     let mut dir = Vec3::zeros();
@@ -923,28 +925,27 @@ pub fn tendon_point(
             let e = d / len;
             let d_a = from_end + piece;
             let position = a.position + e * (d_a - distal_length);
-            let jac = |node: &Node| {
-                let x = sk.segment_pose(poses, node.segment);
-                let local = x
-                    .inverse_transform_point(&nalgebra::Point3::from(node.position))
-                    .coords;
-                sk.point_jacobian(poses, node.segment, &local)
-            };
-            let (ja, jb) = (jac(a), jac(b));
             // ∂D_a/∂q: the gradient of the distal sub-path from node a
             let mut dd = Vec::new();
             host.nodes_gradient(sk, poses, &nodes[k..], None, &mut dd);
-            let proj = nalgebra::Matrix3::identity() - e * e.transpose();
-            let inv_len = 1.0 / len;
-            let mut jacobian = ja;
-            for c in 0..sk.n_coordinates() {
-                // column c of (J_b − J_a)/|b − a|
-                let rel = |r: usize| (jb[(r, c)] - jacobian[(r, c)]) * inv_len;
-                let col = Vec3::new(rel(0), rel(1), rel(2));
-                let v = e * dd[c] + proj * col * (d_a - distal_length);
+            // ∂x/∂q = (1 − B) J_a + B J_b + ê ∂D_a/∂q, B = (D_a − s)/|b − a| (1 − êêᵀ),
+            // by the columns of J_a and J_b that are not zero
+            let to_b = (Mat3::identity() - e * e.transpose()) * ((d_a - distal_length) / len);
+            let to_a = Mat3::identity() - to_b;
+            let mut jacobian = DMat::zeros(3, sk.n_coordinates());
+            let mut add = |c: usize, v: Vec3| {
                 for r in 0..3 {
                     jacobian[(r, c)] += v[r];
                 }
+            };
+            for (c, v) in sk.point_velocities(poses, a.segment, a.position) {
+                add(c, to_a * v);
+            }
+            for (c, v) in sk.point_velocities(poses, b.segment, b.position) {
+                add(c, to_b * v);
+            }
+            for (c, d) in dd.iter().enumerate() {
+                add(c, e * *d);
             }
             let exact = a.point.is_some() && b.point.is_some();
             return Ok(TendonPoint {

@@ -103,6 +103,7 @@ pub(super) fn wrap_cylinder_checked(
 }
 
 /// The infinite cylinder (module doc).
+#[inline(always)]
 fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     let (a, b) = (q.a, q.b);
     let (a2, b2) = (Vec2::new(a.x, a.y), Vec2::new(b.x, b.y));
@@ -134,7 +135,7 @@ fn infinite(r: Real, q: &WrapQuery) -> Result<Wrap, WrapError> {
     Ok(Wrap::closed_form(
         enter,
         exit,
-        (arc / l2) * l2.hypot(dz),
+        (arc / l2) * (l2 * l2 + dz * dz).sqrt(),
         cw.theta,
         sense,
     ))
