@@ -772,6 +772,38 @@ fn compare_html(model: &Model, set: &MeasurementSet, cmp: &Comparison) -> Result
         }
         body.push_str("</div>");
     }
+    // time series: against the measured speed
+    let moving: Vec<usize> = (0..cmp.points.len())
+        .filter(|&i| cmp.points[i].velocity_deg_s.is_some())
+        .collect();
+    if !moving.is_empty() {
+        body.push_str("<h2>Time-series residuals against the joint speed</h2><p>One colour per trial, the speed from the measured samples: a residual that grows with the speed is what damping would explain (joint or fibre damping); one that does not, a static effect.</p><div class=\"plots\">");
+        let coords: BTreeSet<&str> = moving
+            .iter()
+            .map(|&i| cmp.points[i].coordinate.as_str())
+            .collect();
+        for coord in coords {
+            let mut s: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+            for &i in moving
+                .iter()
+                .filter(|&&i| cmp.points[i].coordinate == coord)
+            {
+                let p = &cmp.points[i];
+                let xy = (p.velocity_deg_s.unwrap_or(0.0), residual[i]);
+                match s.iter_mut().find(|(t, _)| *t == p.trial) {
+                    Some((_, v)) => v.push(xy),
+                    None => s.push((p.trial.clone(), vec![xy])),
+                }
+            }
+            body.push_str(&scatter_plot(
+                &format!("joint_angle {coord}"),
+                &format!("{coord} speed [deg/s]"),
+                "residual [deg]",
+                &as_series(&s),
+            )?);
+        }
+        body.push_str("</div>");
+    }
     // per-condition RMSE bars
     body.push_str("<h2>RMSE per condition</h2><p>The dashed line is the noise SD of the channel.</p><div class=\"plots\">");
     let kinds: BTreeSet<Kind> = cmp.by_kind.iter().map(|r| r.kind).collect();
@@ -1269,7 +1301,7 @@ pub fn fit(
     }
     let _ = writeln!(
         text,
-        "  (RMSE in SI units: N m for torques, m for moment arms)\n"
+        "  (RMSE in SI units: N m for torques, m for moment arms, rad for joint angles)\n"
     );
     let _ = writeln!(text, "fitted parameters (95 % confidence intervals):");
     for e in &a.parameters {

@@ -49,6 +49,37 @@ pub fn predictions(model: &Model, set: &MeasurementSet) -> Result<Vec<Real>, Pre
     Ok(used.iter().map(|&i| out[i]).collect())
 }
 
+/// Each observation's measured speed [deg/s] if it is a sample of a time
+/// series: θ̇ᵢ ≈ (θᵢ₊₁ − θᵢ₋₁)/(tᵢ₊₁ − tᵢ₋₁) over its trial's samples of
+/// the same coordinate in time order (one-sided at the ends).
+fn speeds(set: &MeasurementSet) -> Vec<Option<Real>> {
+    let mut out = vec![None; set.observations.len()];
+    let mut series: BTreeMap<(usize, &str), Vec<usize>> = BTreeMap::new();
+    for (i, o) in set.observations.iter().enumerate() {
+        if let (Some(_), Some(c)) = (o.time, &o.coordinate)
+            && o.kind == Kind::JointAngle
+        {
+            series.entry((o.trial, c.as_str())).or_default().push(i);
+        }
+    }
+    for idx in series.values_mut() {
+        let time = |i: usize| set.observations[i].time.unwrap_or(0.0);
+        idx.sort_by(|&a, &b| time(a).total_cmp(&time(b)));
+        if idx.len() < 2 {
+            continue;
+        }
+        for k in 0..idx.len() {
+            let (a, b) = (idx[k.saturating_sub(1)], idx[(k + 1).min(idx.len() - 1)]);
+            let dt = time(b) - time(a);
+            if dt > 0.0 {
+                let dq = set.observations[b].value - set.observations[a].value;
+                out[idx[k]] = Some((dq / dt).to_degrees());
+            }
+        }
+    }
+    out
+}
+
 /// One observation against the model.
 #[derive(Clone, Debug, Serialize)]
 pub struct Point {
@@ -70,6 +101,10 @@ pub struct Point {
     pub residual: Real,
     /// Residual over the noise SD (NaN if no SD is given).
     pub residual_over_sd: Real,
+    /// A time series' measured speed at the sample [deg/s] (central
+    /// differences of its coordinate's samples in the trial, one-sided at
+    /// the ends); `None` for a static observation.
+    pub velocity_deg_s: Option<Real>,
     /// Where it comes from.
     pub file: String,
     /// Line.
@@ -126,11 +161,15 @@ pub struct Comparison {
 /// Compare `model` with `set` as it is (no parameter fitted).
 pub fn compare(model: &Model, set: &MeasurementSet) -> Result<Comparison, PredictError> {
     let predicted = predictions(model, set)?;
-    let observations: Vec<_> = set.observations.iter().filter(|o| !o.masked).collect();
+    let speeds = speeds(set);
+    let observations: Vec<_> = (0..set.observations.len())
+        .filter(|&i| !set.observations[i].masked)
+        .map(|i| (i, &set.observations[i]))
+        .collect();
     let points: Vec<Point> = observations
         .iter()
         .zip(&predicted)
-        .map(|(o, p)| {
+        .map(|((i, o), p)| {
             let measured = o.kind.to_report(o.value);
             let predicted = o.kind.to_report(*p);
             let residual = measured - predicted;
@@ -148,6 +187,7 @@ pub fn compare(model: &Model, set: &MeasurementSet) -> Result<Comparison, Predic
                 predicted,
                 residual,
                 residual_over_sd: o.sd.map_or(Real::NAN, |sd| (o.value - p) / sd),
+                velocity_deg_s: speeds[*i],
                 file: o.file.clone(),
                 line: o.line,
             }

@@ -428,10 +428,8 @@ impl<'a> Data<'a> {
                         .map(|(x, y)| x + step * (y - x))
                         .collect()
                 };
-                let a: Vec<Real> = towards(&lin.point, &fit.amplitudes)
-                    .into_iter()
-                    .map(|x| x.max(0.0))
-                    .collect();
+                // (within the fit's bounds, as both ends are)
+                let a = towards(&lin.point, &fit.amplitudes);
                 let offsets = towards(&lin.offsets, &fit.offsets);
                 let slack = lin.slack + step * (fit.slack - lin.slack);
                 let trial = self.at_point(slack, &a)?;
@@ -882,10 +880,14 @@ impl Linear {
             if !(data.design.has_series() && simulated.contains(&m)) {
                 return [-1e3, 1e3];
             }
-            let prior = mechanisms::find(MECHANISMS[m]).map_or([0.0, 1e3], |x| {
-                let p = &x.parameters[0];
-                [p.prior[0] / p.nominal, p.prior[1] / p.nominal]
-            });
+            let Some(p) = mechanisms::find(MECHANISMS[m]).map(|x| x.parameters[0].clone()) else {
+                return [0.0, 1e3];
+            };
+            // (the size error is its own amplitude, within its prior)
+            if MECHANISMS[m] == "segment_scaling" {
+                return p.prior;
+            }
+            let prior = [p.prior[0] / p.nominal, p.prior[1] / p.nominal];
             if ev.present[m] > 0.0 {
                 prior
             } else {

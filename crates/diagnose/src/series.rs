@@ -208,14 +208,17 @@ pub fn predict_shifted(
 /// The mechanisms of [`crate::predict::MECHANISMS`] whose amplitudes the
 /// simulation of a time series varies: gravity (its vector scaled, the
 /// segments' masses kept), the joints' intrinsic stiffness, the muscles'
-/// passive forces, the joints' viscous damping. The others (the skin webs,
-/// the wrapping and lumbrical switches, a size error of the moment arms)
-/// are not simulated: their columns are zero on time-series rows.
-pub const SIMULATED: [&str; 4] = [
+/// passive forces, the joints' viscous damping, and a size error s (the
+/// model scaled to a hand (1 + s) times as long and broad: segment
+/// lengths, masses and inertias, muscle paths; for models with a subject).
+/// The others (the skin webs, the wrapping and lumbrical switches) are not
+/// simulated: their columns are zero on time-series rows.
+pub const SIMULATED: [&str; 5] = [
     "gravity",
     "intrinsic_passive",
     "muscle_passive",
     "joint_damping",
+    "segment_scaling",
 ];
 
 /// Step of the amplitudes' forward differences on time series: 0.05 of
@@ -365,10 +368,11 @@ impl SeriesTrials {
                 p.muscles.clone_from(&crossing);
             }
         }
+        let size = crate::predict::column("segment_scaling");
         let columns = SIMULATED
             .iter()
             .filter_map(|n| crate::predict::column(n))
-            .filter(|&m| available[m])
+            .filter(|&m| available[m] && (Some(m) != size || model.subject.is_some()))
             .collect();
         Ok(Some(Self {
             model: Arc::new(restricted),
@@ -383,14 +387,24 @@ impl SeriesTrials {
     /// slack scale `slack`.
     fn compiled_at(&self, a: &[Real], slack: Real) -> Result<CompiledModel, String> {
         let gravity = crate::predict::column("gravity").unwrap_or(0);
+        let size = crate::predict::column("segment_scaling").unwrap_or(0);
         let elements: Vec<usize> = self
             .columns
             .iter()
             .copied()
-            .filter(|&m| m != gravity)
+            .filter(|&m| m != gravity && m != size)
             .collect();
-        let (model, _) = crate::amplitudes::with_amplitudes(&self.model, a, slack, &elements)
+        let (mut model, _) = crate::amplitudes::with_amplitudes(&self.model, a, slack, &elements)
             .map_err(|e| e.to_string())?;
+        if let Some(s) = model.subject
+            && self.columns.contains(&size)
+            && a[size] != 0.0
+        {
+            let k = 1.0 + a[size];
+            let subject = digitus_model::Subject::new(s.hand_length * k, s.hand_breadth * k)
+                .map_err(|e| e.to_string())?;
+            model = digitus_model::scale_model(&model, subject).map_err(|e| e.to_string())?;
+        }
         let mut compiled = model.compile().map_err(|e| e.to_string())?;
         // gravity: its vector × a (palm down where the model has it off);
         // the trial's forearm orientation turns it
