@@ -222,10 +222,10 @@ pub const SIMULATED: [&str; 5] = [
 ];
 
 /// Step of the amplitudes' forward differences on time series: 0.05 of
-/// the nominal amplitude. The integration error ([`TOLERANCE`] relative)
-/// over the step stays below 1e-5 rad per unit amplitude, three orders
-/// under a goniometer's 0.5°; the truncation error is what the fit's
-/// re-linearisation at the fitted amplitudes removes.
+/// the nominal amplitude. The integration error ([`TOLERANCE`] relative,
+/// about 1e-6 rad) over the step is about 2e-5 rad per unit amplitude, two
+/// orders under a goniometer's 0.5° (8.7e-3 rad); the truncation error is
+/// what the fit's re-linearisation at the fitted amplitudes removes.
 pub const AMPLITUDE_STEP: Real = 0.05;
 
 /// Step of the tendon slack scale's forward difference on time series:
