@@ -596,10 +596,23 @@ pub fn synthesize(model: &Model, spec: &Spec) -> Result<(MeasurementSet, Truth),
     let (c, _) = ev
         .evaluate_only(&design, &vec![0.0; design.offset_coordinates.len()], &only)
         .map_err(|e| SynthError::Model(e.to_string()))?;
-    if let Some(m) = hidden_col {
-        hidden_contribution = c.columns[m].iter().map(|v| v * a[m]).collect();
-    }
     let clean = ev.predict(&c, &a);
+    if let Some(m) = hidden_col {
+        hidden_contribution = if design.has_series() {
+            // time series are not linear in the amplitude: the difference
+            // of the truth and the truth without the hidden mechanism
+            let mut without = a.clone();
+            without[m] = 0.0;
+            ev.set_series_point(&mut design, &without);
+            let (c0, _) = ev
+                .evaluate_only(&design, &vec![0.0; design.offset_coordinates.len()], &only)
+                .map_err(|e| SynthError::Model(e.to_string()))?;
+            let p0 = ev.predict(&c0, &without);
+            clean.iter().zip(&p0).map(|(x, y)| x - y).collect()
+        } else {
+            c.columns[m].iter().map(|v| v * a[m]).collect()
+        };
+    }
     // noise, trial by trial in row order
     let n = &spec.noise;
     let normal = Normal::new(0.0, 1.0).map_err(|e| SynthError::Model(e.to_string()))?;
