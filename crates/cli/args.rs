@@ -463,8 +463,8 @@ pub enum StudyCommand {
         seed: u64,
         /// Which scenarios: the static designs (passive torques, moment
         /// arms), the tenodesis time series (passive muscle forces, gravity,
-        /// joint damping and nothing hidden; simulated, about a minute per
-        /// replicate on one core), or all.
+        /// joint damping and nothing hidden; simulated, about 80 s per
+        /// replicate on two cores), or all.
         #[arg(long, value_enum, default_value_t = ScenariosArg::Static)]
         scenarios: ScenariosArg,
         /// The model.

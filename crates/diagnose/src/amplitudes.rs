@@ -103,11 +103,10 @@ pub fn with_amplitudes(
                 }
                 factor = Some(a);
                 let what = if name == "joint_damping" {
-                    "damping of {n} joint-damping"
+                    format!("damping of {n} joint-damping")
                 } else {
-                    "stiffness of {n} intrinsic passive"
-                }
-                .replace("{n}", &n.to_string());
+                    format!("stiffness of {n} intrinsic passive")
+                };
                 if on {
                     format!("{what} mechanisms × {a:.4}; switched on")
                 } else {

@@ -659,7 +659,9 @@ pub const OFFSET_SETTLED: Real = 3e-4;
 
 /// Time series' fits have settled when their amplitudes and slack scale
 /// moved less than this from where they were linearised: 0.01 of the
-/// nominal amplitude, a tenth of the smallest interval the study reports.
+/// nominal amplitude, a third of the 95 % intervals' half-widths measured
+/// on the tenodesis set (0.03 for the intrinsic stiffness and the passive
+/// muscle forces, docs/diagnosis.md).
 pub const SERIES_SETTLED: Real = 0.01;
 
 /// Time series' fits have settled when their offsets moved less than this
@@ -667,7 +669,9 @@ pub const SERIES_SETTLED: Real = 0.01;
 /// in a simulated angle is far below a goniometer's 0.5°.
 pub const SERIES_OFFSETS_SETTLED: Real = 0.25 * std::f64::consts::PI / 180.0;
 
-/// At most this many halvings of a time series' step.
+/// At most this many halvings of a time series' step (chosen: a step
+/// sixteen times shorter than Gauss-Newton's is no longer worth a
+/// simulation).
 pub const SERIES_HALVINGS: usize = 4;
 
 /// The columns of [`MECHANISMS`] a time series' simulation varies.
@@ -678,7 +682,7 @@ fn simulated_columns() -> Vec<usize> {
         .collect()
 }
 
-/// At most this many re-linearisations of a time series' fit.
+/// At most this many re-linearisations of a time series' fit (chosen).
 pub const SERIES_ROUNDS: usize = 5;
 
 /// How far from where they were taken the offsets' derivatives are
@@ -1309,9 +1313,11 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
     }
     out.sort_by(|a, b| b.statistic.total_cmp(&a.statistic));
     // the refits start from the fullest model's offsets, linearised there:
-    // nearer each refit's optimum than the baseline's
+    // nearer each refit's optimum than the baseline's (time series start
+    // elsewhere, below)
+    let series = data.design.has_series();
     let confirming = out.iter().take(options.confirm).any(|c| !c.undetectable);
-    let full_lin = if confirming {
+    let full_lin = if confirming && !series {
         // with the derivatives of every mechanism a refit frees
         let mut need = needed(ev, &free, &baseline.amplitudes);
         for c in out.iter().take(options.confirm).filter(|c| !c.undetectable) {
@@ -1327,26 +1333,27 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         if c.undetectable {
             continue;
         }
-        if let (Some(m), Some(full_lin)) = (column(&c.mechanism), &full_lin) {
-            let mut with = free.clone();
-            with.push(m);
-            if data.design.has_series() {
-                // time series are nonlinear, and a model that misses a large
-                // effect fits its own parameters far from their values: the
-                // refit starts from the model as given with the candidate at
-                // its nominal amplitude, linearised there
-                let mut a0 = ev.present.to_vec();
-                a0[m] = 1.0;
-                let nominal = data.at_point(data.design.slack, &a0)?;
-                let zeros = vec![0.0; n_off];
-                let lin0 = Linear::at(&nominal, &zeros, &needed(ev, &with, &a0))?;
-                c.confirmed = Some(
-                    nominal
-                        .fitted_with_shape_linear(&with, options.folds, Some((&a0, lin0)))?
-                        .0,
-                );
-                continue;
-            }
+        let Some(m) = column(&c.mechanism) else {
+            continue;
+        };
+        let mut with = free.clone();
+        with.push(m);
+        if series {
+            // time series are nonlinear, and a model that misses a large
+            // effect fits its own parameters far from their values: the
+            // refit starts from the model as given with the candidate at
+            // its nominal amplitude, linearised there
+            let mut a0 = ev.present.to_vec();
+            a0[m] = 1.0;
+            let nominal = data.at_point(data.design.slack, &a0)?;
+            let zeros = vec![0.0; n_off];
+            let lin0 = Linear::at(&nominal, &zeros, &needed(ev, &with, &a0))?;
+            c.confirmed = Some(
+                nominal
+                    .fitted_with_shape_linear(&with, options.folds, Some((&a0, lin0)))?
+                    .0,
+            );
+        } else if let Some(full_lin) = &full_lin {
             let mut a0 = baseline.amplitudes.clone();
             a0[m] = af[m];
             let start = Some((a0.as_slice(), full_lin.clone()));

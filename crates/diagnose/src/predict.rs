@@ -158,6 +158,15 @@ impl Design {
     pub fn has_series(&self) -> bool {
         self.series.is_some()
     }
+    /// Offsets (one per [`Self::offset_coordinates`], rad) as (coordinate,
+    /// δ) pairs, as the simulations take them.
+    fn shifts(&self, offsets: &[Real]) -> Vec<(usize, Real)> {
+        self.offset_coordinates
+            .iter()
+            .copied()
+            .zip(offsets.iter().copied())
+            .collect()
+    }
 }
 
 /// Every observation's prediction split by mechanism.
@@ -648,12 +657,7 @@ impl Evaluator {
         c: &mut Contributions,
     ) -> Result<Option<SeriesSlack>, PredictError> {
         let point = &design.series_at;
-        let shifts: Vec<(usize, Real)> = design
-            .offset_coordinates
-            .iter()
-            .copied()
-            .zip(offsets.iter().copied())
-            .collect();
+        let shifts = design.shifts(offsets);
         let moved: Vec<usize> = series
             .columns
             .iter()
@@ -708,12 +712,7 @@ impl Evaluator {
         let Some(series) = &design.series else {
             return Ok(Vec::new());
         };
-        let shifts: Vec<(usize, Real)> = design
-            .offset_coordinates
-            .iter()
-            .copied()
-            .zip(offsets.iter().copied())
-            .collect();
+        let shifts = design.shifts(offsets);
         let mut v = series
             .predict(&[(design.series_at.clone(), design.slack)], &shifts)
             .map_err(PredictError::Model)?;

@@ -361,8 +361,8 @@ impl SeriesTrials {
             })
             .map(|m| compiled.muscles[m].name.clone())
             .collect();
-        let mut restricted = model.clone();
-        restricted = crate::predict::restricted(&restricted, &crossing).unwrap_or(restricted);
+        let mut restricted =
+            crate::predict::restricted(model, &crossing).unwrap_or_else(|| model.clone());
         for x in &mut restricted.mechanisms {
             if let MechanismKind::MusclePassive(p) = &mut x.kind {
                 p.muscles.clone_from(&crossing);

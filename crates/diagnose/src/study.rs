@@ -123,7 +123,7 @@ pub struct Replicate {
 }
 
 /// The time-series scenarios (tenodesis trials, simulated: a replicate
-/// takes about a minute on one core, so the study adds them on request):
+/// takes about 80 s on two cores, so the study adds them on request):
 /// the passive muscle forces, gravity and the joints' damping hidden, and
 /// nothing hidden.
 pub fn series_scenarios() -> Vec<Scenario> {
