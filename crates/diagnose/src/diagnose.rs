@@ -583,6 +583,19 @@ impl<'a> Data<'a> {
                     Some(&mask),
                     Options::default().max_offset,
                 )?;
+                // a held-out time series' start (its initial state) is not
+                // seen by the other trials: it is fitted to its own
+                // samples, the amplitudes and the joints' offsets kept (a
+                // trajectory is predicted from its observed initial state)
+                let unseen = lin.starts_unseen(&self.design, &mask);
+                let of = if unseen.iter().any(|u| *u) {
+                    let held_rows: Vec<bool> = mask.iter().map(|m| !m).collect();
+                    let max_offset = Options::default().max_offset;
+                    lin.fit_with(self, &af, &[], Some(&held_rows), max_offset, (&of, &unseen))?
+                        .1
+                } else {
+                    of
+                };
                 let p = lin.predict(self, &af, &of);
                 for i in 0..r.len() {
                     if !mask[i] {
@@ -849,10 +862,40 @@ impl Linear {
         mask: Option<&[bool]>,
         max_offset: Real,
     ) -> Result<(Vec<Real>, Vec<Real>), DiagnoseError> {
+        let all = vec![true; self.offsets.len()];
+        self.fit_with(data, a0, free, mask, max_offset, (&self.offsets, &all))
+    }
+
+    /// The time series' starts no row `mask` keeps depends on (a held-out
+    /// trial's: only its own simulation moves with it).
+    fn starts_unseen(&self, design: &Design, mask: &[bool]) -> Vec<bool> {
+        self.dc
+            .iter()
+            .zip(design.starts())
+            .map(|(d, start)| {
+                start
+                    && (0..mask.len()).filter(|&i| mask[i]).all(|i| {
+                        d.model[i] == 0.0
+                            && d.columns.iter().all(|c| c.get(i).is_none_or(|v| *v == 0.0))
+                    })
+            })
+            .collect()
+    }
+
+    /// [`Linear::fit`] from the offsets `offsets0`, only those that
+    /// `offsets_free` marks fitted (the others held there).
+    fn fit_with(
+        &self,
+        data: &Data,
+        a0: &[Real],
+        free: &[usize],
+        mask: Option<&[bool]>,
+        max_offset: Real,
+        (offsets0, offsets_free): (&[Real], &[bool]),
+    ) -> Result<(Vec<Real>, Vec<Real>), DiagnoseError> {
         let rows: Vec<usize> = (0..data.y.len())
             .filter(|&i| mask.is_none_or(|m| m[i]))
             .collect();
-        let n_off = self.offsets.len();
         let ev = data.evaluator;
         let mut varying: Vec<usize> = (0..a0.len())
             .filter(|&m| free.contains(&m) || a0[m] != ev.present[m])
@@ -905,13 +948,12 @@ impl Linear {
             .zip(lower.iter().zip(&upper))
             .map(|(&m, (l, u))| a0[m].clamp(*l, *u))
             .collect();
-        start.extend(
-            self.offsets
-                .iter()
-                .map(|o| o.clamp(-max_offset, max_offset)),
-        );
-        lower.extend(vec![-max_offset; n_off]);
-        upper.extend(vec![max_offset; n_off]);
+        for (o, &f) in offsets0.iter().zip(offsets_free) {
+            let o = o.clamp(-max_offset, max_offset);
+            start.push(o);
+            lower.push(if f { -max_offset } else { o });
+            upper.push(if f { max_offset } else { o });
+        }
         if start.is_empty() {
             return Ok((a0.to_vec(), self.offsets.clone()));
         }
@@ -1180,15 +1222,16 @@ pub fn diagnose_data(data: &Data, options: &Options) -> Result<Diagnosis, Diagno
         weights,
         prior_rows: n_off,
         x: Mat::zeros(0, 0),
+        x_unit: Mat::zeros(0, 0),
     };
-    screen.x = screen.matrix(data, &x_cols);
     let with_prior = |mut m: Mat<Real>| {
         for o in 0..n_off {
             m[(n + o, free.len() + o)] = 1.0 / OFFSET_PRIOR_SD;
         }
         m
     };
-    screen.x = with_prior(screen.x);
+    screen.x = with_prior(screen.matrix(data, &x_cols));
+    screen.x_unit = with_prior(screen.matrix_weighted(data, &x_cols, &vec![1.0; n]));
     let x = &screen.x;
     let library = mechanisms::library();
     let candidates_idx: Vec<usize> = (0..MECHANISMS.len())
@@ -1393,12 +1436,21 @@ pub struct Screen {
     /// sensitivity but the offsets').
     prior_rows: usize,
     x: Mat<Real>,
+    /// The free parameters' sensitivities whitened, every row at weight 1
+    /// (for the non-centrality of an effect: a property of the design and
+    /// the noise, not of the baseline's misfit).
+    x_unit: Mat<Real>,
 }
 
 impl Screen {
     /// Columns (per observation, SI) whitened: divided by σ, in trial
     /// order, through the whitener, scaled by √w.
     fn matrix(&self, data: &Data, cols: &[Vec<Real>]) -> Mat<Real> {
+        self.matrix_weighted(data, cols, &self.weights)
+    }
+
+    /// [`Screen::matrix`] with the rows scaled by `weights` (√w).
+    fn matrix_weighted(&self, data: &Data, cols: &[Vec<Real>], weights: &[Real]) -> Mat<Real> {
         let n = self.order.len();
         let mut m = Mat::<Real>::zeros(n, cols.len());
         for (j, col) in cols.iter().enumerate() {
@@ -1408,18 +1460,17 @@ impl Screen {
         }
         let w = self.whitener.apply_columns(m.as_ref());
         Mat::from_fn(n + self.prior_rows, cols.len(), |k, j| {
-            if k < n {
-                w[(k, j)] * self.weights[k]
-            } else {
-                0.0
-            }
+            if k < n { w[(k, j)] * weights[k] } else { 0.0 }
         })
     }
 }
 
 /// Non-centrality λ = |Z⊥|² of an effect (its contribution per
 /// observation, SI) on the diagnosis' design: how far it stands out of the
-/// noise once the free parameters have absorbed what they can. Detectable
+/// noise once the free parameters have absorbed what they can, every row
+/// at full weight (the screening's Huber weights come from the baseline's
+/// misfit, which the effect itself causes: a baseline 48 σ off weights
+/// nearly every row down). Detectable
 /// at α = 0.05 with near certainty from λ ≈ 30 (one degree of freedom).
 pub fn noncentrality(data: &Data, d: &Diagnosis, effect: &[Real]) -> Result<Real, DiagnoseError> {
     if effect.len() != data.y.len() {
@@ -1429,9 +1480,11 @@ pub fn noncentrality(data: &Data, d: &Diagnosis, effect: &[Real]) -> Result<Real
             effect.len()
         )));
     }
-    let z = d.screen.matrix(data, &[effect.to_vec()]);
+    let z = d
+        .screen
+        .matrix_weighted(data, &[effect.to_vec()], &vec![1.0; d.screen.order.len()]);
     Ok(score::noncentrality(
-        d.screen.x.as_ref(),
+        d.screen.x_unit.as_ref(),
         z.as_ref(),
         &[1.0],
     ))

@@ -160,6 +160,20 @@ impl Design {
     }
     /// Offsets (one per [`Self::offset_coordinates`], rad) as (coordinate,
     /// δ) pairs, as the simulations take them.
+    /// Per offset: whether it is a time series' start (a trial's own
+    /// initial state, not a joint's calibration).
+    pub fn starts(&self) -> Vec<bool> {
+        let starts: Vec<usize> = self
+            .series
+            .iter()
+            .flat_map(SeriesTrials::start_indices)
+            .collect();
+        self.offset_coordinates
+            .iter()
+            .map(|c| starts.contains(c))
+            .collect()
+    }
+
     fn shifts(&self, offsets: &[Real]) -> Vec<(usize, Real)> {
         self.offset_coordinates
             .iter()

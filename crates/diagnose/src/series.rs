@@ -276,6 +276,14 @@ struct SeriesTrial {
 }
 
 impl SeriesTrials {
+    /// The offset indices (past the model's coordinates) of the trials'
+    /// starts.
+    pub(crate) fn start_indices(&self) -> impl Iterator<Item = usize> + '_ {
+        self.trials
+            .iter()
+            .flat_map(|t| t.starts.iter().map(|&(k, _)| k))
+    }
+
     /// The time-series trials of `set` whose observations are the design
     /// rows `row_of` gives (observation index → row), simulated with
     /// `model` restricted to the muscles crossing their free coordinates;
