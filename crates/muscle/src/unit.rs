@@ -669,6 +669,15 @@ impl<C: MuscleCurves> HillMuscle<C> {
         mt_velocity * self.along(fiber_length) / fiber_length
     }
 
+    /// Fibre length of the unit with its tendon taken as rigid at its
+    /// slack length (static optimisation's rigid-tendon muscle):
+    /// lᴹ = √((L − lₛᵀ)² + h²), h = l₀ᴹ sin α₀, and no shorter than the
+    /// minimum fibre length [m].
+    pub fn rigid_tendon_fiber_length(&self, mt_length: Real) -> Real {
+        self.fiber_from_along((mt_length - self.params.tendon_slack_length).max(0.0))
+            .max(self.min_fiber_length)
+    }
+
     /// The unit's state at a given fibre length and fibre velocity [m/s]
     /// (for dynamics; `status` Converged, the residual is the imbalance).
     pub fn state_at(

@@ -1,0 +1,628 @@
+//! Static optimisation frame by frame: the muscle model at each frame's
+//! posture and speed, the conic program, the polished solution and its
+//! diagnostics.
+//!
+//! Muscle model: Hill units with the tendon rigid at its slack length
+//! (the rigid-tendon option of static optimisation, Anderson & Pandy 2001;
+//! OpenSim's StaticOptimization does the same): the fibre length along the
+//! tendon is L − lₛᵀ, so lᴹ = √((L − lₛᵀ)² + h²), and its speed
+//! l̇ᴹ = L̇ cos α with L̇ = −Σⱼ rⱼ q̇ⱼ. The tendon force is then affine in
+//! the activation, F = a A + P with A = F₀ f_L f_V cos α and P = F₀ f_PE
+//! cos α [N], which keeps every criterion convex. A compliant tendon would
+//! make F a nonlinear function of a through the fibre-tendon equilibrium
+//! (a non-convex problem per frame): digitus has no compliant-tendon
+//! recruitment. The fibre damping β ṽ of Millard's damped model is left
+//! out: it exists to make the forward-dynamics fibre equation solvable at
+//! zero activation (Millard et al. 2013), which a rigid tendon does not
+//! need.
+
+use crate::error::{FrameError, RecruitError, Shortfall};
+use crate::problem::{Cost, Criterion, Outcome, Problem, Reserves};
+use clarabel::solver::{DefaultSolver, SolverStatus};
+use digitus_body::{CoordinateIndex, Poses};
+use digitus_math::{DMat, DVec, Real};
+use digitus_model::{CompiledModel, GeometryBuffers};
+use digitus_motion::{MotionError, Table};
+use digitus_muscle::HillMuscle;
+
+/// Largest moment imbalance |Σᵢ rᵢⱼ Fᵢ + sⱼ − τⱼ| accepted at a balanced
+/// coordinate [N·m] (the 1e-8 N·m); the interior-point solution is
+/// polished to it by a least-norm correction of the activations not at a
+/// bound (see [`Recruiter::solve`]).
+pub const BALANCE_TOLERANCE: Real = 1e-8;
+
+/// A shortfall below this is reported as none [N·m]: the least-squares
+/// reserve problem is solved to clarabel's default tolerances (1e-8,
+/// relative), so smaller values are round-off.
+const SHORTFALL_TOLERANCE: Real = 1e-6;
+
+/// A torque at a coordinate no muscle crosses below this is taken as zero
+/// [N·m]: inverse dynamics gives such coordinates (e.g. an unloaded
+/// segment's) round-off of order 1e-15 N·m.
+const UNCROSSED_TOLERANCE: Real = 1e-9;
+
+/// Activations within this of a bound are held there by the polish step.
+const BOUND_MARGIN: Real = 1e-7;
+
+/// How to recruit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// The criterion (default [`Criterion::Quadratic`]).
+    pub criterion: Criterion,
+    /// Reserve actuators on every balanced coordinate (default none:
+    /// an infeasible frame is an error).
+    pub reserves: Option<Reserves>,
+    /// Include the fibres' passive force P in the muscle forces (default
+    /// true). Set false when the torques given already have the muscles'
+    /// passive forces taken out (a model whose `muscle_passive` mechanism
+    /// is on, with τ_active = τ_ID − `CompiledModel::passive_forces`).
+    pub passive: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            criterion: Criterion::Quadratic,
+            reserves: None,
+            passive: true,
+        }
+    }
+}
+
+/// One frame's input, every vector per model coordinate (SI).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// Time [s].
+    pub time: Real,
+    /// Coordinates [rad or m] (dependent coordinates consistent with their
+    /// couplers).
+    pub q: Vec<Real>,
+    /// Speeds [rad/s or m/s].
+    pub qdot: Vec<Real>,
+    /// The active joint torque the muscles must deliver [N·m or N]:
+    /// inverse dynamics minus the passive joint torques. Entries at
+    /// dependent and locked coordinates are ignored.
+    pub torque: Vec<Real>,
+}
+
+/// One frame's recruitment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameSolution {
+    /// Time [s].
+    pub time: Real,
+    /// Activation of every muscle, in the model's order, in [0, 1].
+    pub activations: Vec<Real>,
+    /// Tendon force of every muscle, F = a A + P [N].
+    pub forces: Vec<Real>,
+    /// Reserve torque per model coordinate [N·m or N] (zeros without
+    /// reserves, and at coordinates that are not balanced).
+    pub reserves: Vec<Real>,
+    /// Largest moment imbalance over the balanced coordinates,
+    /// maxⱼ |Σᵢ rᵢⱼ Fᵢ + sⱼ − τⱼ| [N·m].
+    pub residual: Real,
+    /// Interior-point iterations of the solve.
+    pub iterations: u32,
+}
+
+impl FrameSolution {
+    /// The largest activation.
+    pub fn max_activation(&self) -> Real {
+        self.activations.iter().fold(0.0, |m, a| m.max(*a))
+    }
+
+    /// The largest reserve torque in magnitude [N·m].
+    pub fn max_reserve(&self) -> Real {
+        self.reserves.iter().fold(0.0, |m, s| m.max(s.abs()))
+    }
+}
+
+/// A whole run's recruitment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recruitment {
+    /// Muscle names, in the model's order.
+    pub muscles: Vec<String>,
+    /// Coordinate names, in the model's order.
+    pub coordinates: Vec<String>,
+    /// Which coordinates the muscles balance (free coordinates some muscle
+    /// crosses), as indices into `coordinates`.
+    pub balanced: Vec<usize>,
+    /// The options of the run.
+    pub options: Options,
+    /// Every frame's solution.
+    pub frames: Vec<FrameSolution>,
+}
+
+impl Recruitment {
+    /// The `.sto` table: time [s], then per muscle `<muscle>_activation`
+    /// and `<muscle>_force` [N], then, with reserves, `<coordinate>_reserve`
+    /// [N·m] for each free coordinate.
+    ///
+    /// # Errors
+    /// Those of [`Table::new`] (a muscle name that is not a valid label).
+    pub fn table(&self, coordinates_with_reserves: &[usize]) -> Result<Table, MotionError> {
+        let mut labels = Vec::new();
+        let mut units = Vec::new();
+        for m in &self.muscles {
+            labels.push(format!("{m}_activation"));
+            units.push(None);
+            labels.push(format!("{m}_force"));
+            units.push(Some("N".to_string()));
+        }
+        for &c in coordinates_with_reserves {
+            labels.push(format!("{}_reserve", self.coordinates[c]));
+            units.push(Some("N·m".to_string()));
+        }
+        let rows = self
+            .frames
+            .iter()
+            .map(|f| {
+                let mut row: Vec<Real> = f
+                    .activations
+                    .iter()
+                    .zip(&f.forces)
+                    .flat_map(|(a, x)| [*a, *x])
+                    .collect();
+                row.extend(coordinates_with_reserves.iter().map(|&c| f.reserves[c]));
+                row
+            })
+            .collect();
+        let time = self.frames.iter().map(|f| f.time).collect();
+        let mut table = Table::new(labels, Some(time), rows)?.with_units(units)?;
+        table.meta.name = Some("MuscleRecruitment".into());
+        table.meta.in_degrees = Some(false);
+        table.meta.comments.push(format!(
+            "digitus static optimisation, criterion {}, rigid tendons",
+            self.options.criterion.name()
+        ));
+        Ok(table)
+    }
+
+    /// [`table`](Self::table) with reserve columns at every free
+    /// coordinate when the run had reserves, none otherwise.
+    pub fn storage_table(&self, model: &CompiledModel) -> Result<Table, MotionError> {
+        let with: Vec<usize> = if self.options.reserves.is_some() {
+            let sk = &model.skeleton;
+            (0..sk.n_coordinates())
+                .filter(|&c| sk.is_free(CoordinateIndex(c)))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        self.table(&with)
+    }
+}
+
+/// A muscle as the recruitment computes it.
+#[derive(Clone, Debug)]
+struct Unit {
+    /// Index among the model's muscles.
+    muscle: usize,
+    hill: HillMuscle,
+    /// The balanced coordinates it crosses: (slot among the balanced,
+    /// model coordinate index).
+    crossing: Vec<(usize, usize)>,
+}
+
+/// Static optimisation over the frames of one model: set up once, then
+/// [`solve`](Self::solve) frame after frame (the conic program's structure
+/// and the solver's factorisation pattern are kept between frames).
+pub struct Recruiter<'m> {
+    model: &'m CompiledModel,
+    options: Options,
+    units: Vec<Unit>,
+    /// Model indices of the balanced coordinates.
+    balanced: Vec<usize>,
+    /// Free coordinates no muscle crosses.
+    uncrossed: Vec<usize>,
+    problem: Problem,
+    solver: Option<DefaultSolver<Real>>,
+    poses: Poses,
+    buffers: GeometryBuffers,
+    /// A and P of every muscle at the current frame [N].
+    active: Vec<Real>,
+    passive: Vec<Real>,
+}
+
+impl<'m> Recruiter<'m> {
+    /// Prepare the recruitment of `model`'s muscles.
+    ///
+    /// # Errors
+    /// [`RecruitError::Setup`] for a muscle without a Hill model (or one
+    /// digitus does not compute), an exponent below 1, a reserve optimal
+    /// torque that is not positive, or a model without muscles.
+    pub fn new(model: &'m CompiledModel, options: Options) -> Result<Self, RecruitError> {
+        let mut options = options;
+        options.criterion = options
+            .criterion
+            .normalised()
+            .map_err(RecruitError::Setup)?;
+        if let Some(r) = options.reserves
+            && !(r.optimal_torque.is_finite() && r.optimal_torque > 0.0)
+        {
+            return Err(RecruitError::Setup(format!(
+                "reserve optimal torque must be positive and finite, got {} N·m",
+                r.optimal_torque
+            )));
+        }
+        let sk = &model.skeleton;
+        if model.muscles.is_empty() {
+            return Err(RecruitError::Setup(
+                "the model has no muscles to recruit".into(),
+            ));
+        }
+        let crossed: Vec<Vec<usize>> = (0..model.muscles.len())
+            .map(|m| {
+                model
+                    .crossed_coordinates(m)
+                    .into_iter()
+                    .filter(|c| sk.is_free(*c))
+                    .map(|c| c.index())
+                    .collect()
+            })
+            .collect();
+        let balanced: Vec<usize> = (0..sk.n_coordinates())
+            .filter(|c| crossed.iter().any(|x| x.contains(c)))
+            .collect();
+        let uncrossed = (0..sk.n_coordinates())
+            .filter(|&c| sk.is_free(CoordinateIndex(c)) && !balanced.contains(&c))
+            .collect();
+        let mut units = Vec::with_capacity(model.muscles.len());
+        for (m, mp) in model.muscles.iter().enumerate() {
+            let params = mp.hill.as_ref().ok_or_else(|| {
+                RecruitError::Setup(format!(
+                    "muscle '{}' has no Hill model: recruitment needs its maximum isometric force and force curves",
+                    mp.name
+                ))
+            })?;
+            let hill = HillMuscle::new(params)
+                .map_err(|e| RecruitError::Setup(format!("muscle '{}': {e}", mp.name)))?;
+            let crossing = crossed[m]
+                .iter()
+                .map(|&c| (balanced.iter().position(|&b| b == c).unwrap_or(0), c))
+                .collect();
+            units.push(Unit {
+                muscle: m,
+                hill,
+                crossing,
+            });
+        }
+        let slots: Vec<Vec<usize>> = units
+            .iter()
+            .map(|u| u.crossing.iter().map(|x| x.0).collect())
+            .collect();
+        let problem = Problem::new(
+            &slots,
+            balanced.len(),
+            Cost::Criterion(options.criterion),
+            options.reserves.map(|r| r.optimal_torque),
+        );
+        let poses = sk
+            .poses(&sk.default_q())
+            .map_err(|e| RecruitError::Setup(e.to_string()))?;
+        let n = units.len();
+        Ok(Recruiter {
+            model,
+            options,
+            units,
+            balanced,
+            uncrossed,
+            problem,
+            solver: None,
+            poses,
+            buffers: GeometryBuffers::default(),
+            active: vec![0.0; n],
+            passive: vec![0.0; n],
+        })
+    }
+
+    /// Model indices of the coordinates the muscles balance.
+    pub fn balanced(&self) -> &[usize] {
+        &self.balanced
+    }
+
+    /// The active and passive force coefficients A and P of every muscle
+    /// at the last frame solved [N]: F = a A + P.
+    pub fn force_coefficients(&self) -> (&[Real], &[Real]) {
+        (&self.active, &self.passive)
+    }
+
+    /// The recruitment at one frame.
+    ///
+    /// After the interior-point solve the activations not at a bound (and
+    /// the reserves) are corrected by the least-norm step that zeroes the
+    /// moment imbalance, Δx = −Wᵀ(WWᵀ)⁻¹ρ (W the moment rows restricted
+    /// to them, ρ the imbalance), and clamped to [0, 1]; the criterion
+    /// changes by O(|ρ|), about 1e-8 of its value.
+    ///
+    /// # Errors
+    /// [`FrameError::Input`] for vectors of the wrong length or with
+    /// non-finite values, [`FrameError::Geometry`] when a path fails,
+    /// [`FrameError::Infeasible`] (without reserves) when no activations
+    /// balance the torques, [`FrameError::Solver`] when the optimiser
+    /// fails on a feasible frame.
+    pub fn solve(&mut self, frame: &Frame) -> Result<FrameSolution, FrameError> {
+        let model = self.model;
+        let sk = &model.skeleton;
+        let n_q = sk.n_coordinates();
+        for (what, v) in [
+            ("q", &frame.q),
+            ("qdot", &frame.qdot),
+            ("torque", &frame.torque),
+        ] {
+            if v.len() != n_q {
+                return Err(FrameError::Input(format!(
+                    "{what} has {} values for the model's {n_q} coordinates",
+                    v.len()
+                )));
+            }
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(FrameError::Input(format!(
+                    "{what} of coordinate '{}' is not finite ({})",
+                    sk.coordinates()[i].name,
+                    v[i]
+                )));
+            }
+        }
+        sk.poses_into(&frame.q, &mut self.poses)
+            .map_err(|e| FrameError::Input(e.to_string()))?;
+        let geometry = model
+            .muscles_geometry_into(&self.poses, &mut self.buffers)
+            .map_err(|e| FrameError::Geometry(e.to_string()))?;
+        let n_c = self.balanced.len();
+        let mut moments = Vec::new();
+        let mut rhs: Vec<Real> = self.balanced.iter().map(|&c| frame.torque[c]).collect();
+        for (k, u) in self.units.iter().enumerate() {
+            let g = &geometry[u.muscle];
+            let l_dot: Real = -g
+                .moment_arms
+                .iter()
+                .zip(&frame.qdot)
+                .map(|(r, v)| r * v)
+                .sum::<Real>();
+            let lm = u.hill.rigid_tendon_fiber_length(g.length);
+            let v = u.hill.rigid_fiber_velocity(lm, l_dot);
+            let st = u.hill.state_at(g.length, lm, v, 1.0);
+            let cos = st.pennation.cos();
+            let a = st.active_force * cos;
+            let p = if self.options.passive {
+                st.passive_force * cos
+            } else {
+                0.0
+            };
+            self.active[k] = a;
+            self.passive[k] = p;
+            for &(slot, c) in &u.crossing {
+                let r = g.moment_arms[c];
+                moments.push(r * a);
+                rhs[slot] -= r * p;
+            }
+        }
+        // free coordinates no muscle crosses: a reserve or a shortfall
+        let mut reserves = vec![0.0; n_q];
+        let mut uncrossed = Vec::new();
+        for &c in &self.uncrossed {
+            let t = frame.torque[c];
+            if t.abs() > UNCROSSED_TOLERANCE {
+                if self.options.reserves.is_some() {
+                    reserves[c] = t;
+                } else {
+                    uncrossed.push(Shortfall {
+                        coordinate: sk.coordinates()[c].name.clone(),
+                        torque: t,
+                        uncrossed: true,
+                    });
+                }
+            }
+        }
+        self.problem.set(&moments, &rhs);
+        let solver = match &mut self.solver {
+            Some(s) => s,
+            None => {
+                self.solver
+                    .insert(self.problem.solver().map_err(|status| FrameError::Solver {
+                        status,
+                        residual: Real::NAN,
+                    })?)
+            }
+        };
+        let outcome = self
+            .problem
+            .solve_with(solver)
+            .map_err(|status| FrameError::Solver {
+                status,
+                residual: Real::NAN,
+            })?;
+        let n = self.units.len();
+        let solved = matches!(
+            outcome.status,
+            SolverStatus::Solved | SolverStatus::AlmostSolved
+        );
+        let (mut x, status, iterations) = (outcome.x, outcome.status, outcome.iterations);
+        let reserve_at = self.problem.reserve_offset();
+        let residual = if solved {
+            self.polish(&moments, &rhs, &mut x)
+        } else {
+            Real::INFINITY
+        };
+        if residual > BALANCE_TOLERANCE {
+            let mut list = self.shortfall(&moments, &rhs)?;
+            list.extend(uncrossed);
+            if list.is_empty() {
+                return Err(FrameError::Solver {
+                    status: format!("{status:?}"),
+                    residual,
+                });
+            }
+            return Err(FrameError::Infeasible(list));
+        }
+        if !uncrossed.is_empty() {
+            return Err(FrameError::Infeasible(uncrossed));
+        }
+        let activations: Vec<Real> = x[..n].to_vec();
+        let forces = activations
+            .iter()
+            .zip(self.active.iter().zip(&self.passive))
+            .map(|(a, (aa, p))| a * aa + p)
+            .collect();
+        if let Some(o) = reserve_at {
+            for (j, &c) in self.balanced.iter().enumerate() {
+                reserves[c] = x[o + j];
+            }
+        }
+        debug_assert_eq!(self.problem.n_coords(), n_c);
+        Ok(FrameSolution {
+            time: frame.time,
+            activations,
+            forces,
+            reserves,
+            residual,
+            iterations,
+        })
+    }
+
+    /// Zero the moment imbalance by the least-norm change of the
+    /// activations inside their bounds and of the reserves; returns the
+    /// imbalance left, maxⱼ |ρⱼ| [N·m].
+    fn polish(&self, moments: &[Real], rhs: &[Real], x: &mut [Real]) -> Real {
+        let n = self.units.len();
+        let n_c = self.balanced.len();
+        for a in &mut x[..n] {
+            *a = a.clamp(0.0, 1.0);
+        }
+        let reserve_at = self.problem.reserve_offset();
+        let imbalance = |x: &[Real]| {
+            let mut rho: Vec<Real> = rhs.iter().map(|t| -t).collect();
+            let mut k = 0;
+            for (i, u) in self.units.iter().enumerate() {
+                for &(slot, _) in &u.crossing {
+                    rho[slot] += moments[k] * x[i];
+                    k += 1;
+                }
+            }
+            if let Some(o) = reserve_at {
+                for j in 0..n_c {
+                    rho[j] += x[o + j];
+                }
+            }
+            rho
+        };
+        let rho = imbalance(x);
+        let worst = |r: &[Real]| r.iter().fold(0.0, |m: Real, v| m.max(v.abs()));
+        if worst(&rho) <= 1e-3 * BALANCE_TOLERANCE {
+            return worst(&rho);
+        }
+        // W: moment rows over the movable variables
+        let movable: Vec<usize> = (0..n)
+            .filter(|&i| x[i] > BOUND_MARGIN && x[i] < 1.0 - BOUND_MARGIN)
+            .collect();
+        let mut w = DMat::zeros(n_c, movable.len() + reserve_at.map_or(0, |_| n_c));
+        let mut k = 0;
+        for (i, u) in self.units.iter().enumerate() {
+            let col = movable.iter().position(|&m| m == i);
+            for &(slot, _) in &u.crossing {
+                if let Some(col) = col {
+                    w[(slot, col)] = moments[k];
+                }
+                k += 1;
+            }
+        }
+        if reserve_at.is_some() {
+            for j in 0..n_c {
+                w[(j, movable.len() + j)] = 1.0;
+            }
+        }
+        let gram = &w * w.transpose();
+        let rho_v = DVec::from_column_slice(&rho);
+        let y = match gram.clone().cholesky() {
+            Some(ch) => ch.solve(&rho_v),
+            None => match gram.svd(true, true).solve(&rho_v, 1e-14) {
+                Ok(y) => y,
+                Err(_) => return worst(&rho),
+            },
+        };
+        let dx = -(w.transpose() * y);
+        for (col, &i) in movable.iter().enumerate() {
+            x[i] = (x[i] + dx[col]).clamp(0.0, 1.0);
+        }
+        if let Some(o) = reserve_at {
+            for j in 0..n_c {
+                x[o + j] += dx[movable.len() + j];
+            }
+        }
+        worst(&imbalance(x))
+    }
+
+    /// The torque missing at each balanced coordinate: the least-squares
+    /// reserves min Σ sⱼ² with the activations anywhere in [0, 1]; those
+    /// above [`SHORTFALL_TOLERANCE`].
+    fn shortfall(&self, moments: &[Real], rhs: &[Real]) -> Result<Vec<Shortfall>, FrameError> {
+        let slots: Vec<Vec<usize>> = self
+            .units
+            .iter()
+            .map(|u| u.crossing.iter().map(|x| x.0).collect())
+            .collect();
+        let mut p = Problem::new(&slots, self.balanced.len(), Cost::Shortfall, None);
+        p.set(moments, rhs);
+        let fail = |status| FrameError::Solver {
+            status,
+            residual: Real::NAN,
+        };
+        let mut solver = p.solver().map_err(fail)?;
+        let Outcome { status, x, .. } = p.solve_with(&mut solver).map_err(fail)?;
+        if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            return Err(FrameError::Solver {
+                status: format!("{status:?} (least-squares reserve problem)"),
+                residual: Real::NAN,
+            });
+        }
+        let o = p.reserve_offset().unwrap_or(self.units.len());
+        let names = self.model.skeleton.coordinates();
+        Ok(self
+            .balanced
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| x[o + j].abs() > SHORTFALL_TOLERANCE)
+            .map(|(j, &c)| Shortfall {
+                coordinate: names[c].name.clone(),
+                torque: x[o + j],
+                uncrossed: false,
+            })
+            .collect())
+    }
+
+    /// Every frame in turn.
+    ///
+    /// # Errors
+    /// The first frame's error, with its index and time.
+    pub fn run(&mut self, frames: &[Frame]) -> Result<Recruitment, RecruitError> {
+        let mut out = Vec::with_capacity(frames.len());
+        for (index, f) in frames.iter().enumerate() {
+            out.push(self.solve(f).map_err(|error| RecruitError::Frame {
+                index,
+                time: f.time,
+                error,
+            })?);
+        }
+        let sk = &self.model.skeleton;
+        Ok(Recruitment {
+            muscles: self.model.muscles.iter().map(|m| m.name.clone()).collect(),
+            coordinates: sk.coordinates().iter().map(|c| c.name.clone()).collect(),
+            balanced: self.balanced.clone(),
+            options: self.options,
+            frames: out,
+        })
+    }
+}
+
+/// Recruit `model`'s muscles over `frames` with `options`: the whole run
+/// (what `digitus recruit` does after inverse dynamics).
+///
+/// # Errors
+/// See [`Recruiter::new`] and [`Recruiter::run`].
+pub fn recruit(
+    model: &CompiledModel,
+    frames: &[Frame],
+    options: Options,
+) -> Result<Recruitment, RecruitError> {
+    Recruiter::new(model, options)?.run(frames)
+}
