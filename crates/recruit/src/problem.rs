@@ -118,6 +118,8 @@ pub(crate) struct Problem {
     a: CscMatrix<Real>,
     b: Vec<Real>,
     cones: Vec<SupportedConeT<Real>>,
+    /// Tight tolerances (power cones).
+    tight: bool,
     /// Index in `a.nzval` of each moment entry, in the order of the
     /// muscles and, per muscle, of its crossed coordinates.
     moment_slots: Vec<usize>,
@@ -131,18 +133,30 @@ pub(crate) struct Outcome {
     pub iterations: u32,
 }
 
-fn settings() -> DefaultSettings<Real> {
-    DefaultSettings {
+/// clarabel's settings: no presolve (it would forbid the data updates),
+/// no iterative refinement (these KKT systems are small and well
+/// regularised; the polish step zeroes the moment imbalance anyway), and,
+/// for power cones, tight gap tolerances: the defaults (1e-8 on the
+/// duality gap) leave about 1e-5 on the activations at a power
+/// criterion's flat optimum, 1e-11 about 1e-6. A QP's optimum is sharp:
+/// the defaults give the activations to better than 1e-6.
+fn settings(tight: bool) -> DefaultSettings<Real> {
+    let base = DefaultSettings {
         verbose: false,
         presolve_enable: false,
+        iterative_refinement_enable: false,
         max_iter: 200,
-        // the optimum to about 1e-6 in the activations (the defaults,
-        // 1e-8 on the duality gap, leave 1e-5 on a power-cone criterion's
-        // flat optimum)
-        tol_gap_abs: 1e-11,
-        tol_gap_rel: 1e-11,
-        tol_feas: 1e-10,
         ..DefaultSettings::default()
+    };
+    if tight {
+        DefaultSettings {
+            tol_gap_abs: 1e-11,
+            tol_gap_rel: 1e-11,
+            tol_feas: 1e-10,
+            ..base
+        }
+    } else {
+        base
     }
 }
 
@@ -281,6 +295,7 @@ impl Problem {
             a,
             b,
             cones,
+            tight: power.is_some(),
             moment_slots,
         }
     }
@@ -306,8 +321,15 @@ impl Problem {
 
     /// A fresh solver on the current data.
     pub(crate) fn solver(&self) -> Result<DefaultSolver<Real>, String> {
-        DefaultSolver::new(&self.p, &self.q, &self.a, &self.b, &self.cones, settings())
-            .map_err(|e| format!("the optimiser rejected the problem: {e}"))
+        DefaultSolver::new(
+            &self.p,
+            &self.q,
+            &self.a,
+            &self.b,
+            &self.cones,
+            settings(self.tight),
+        )
+        .map_err(|e| format!("the optimiser rejected the problem: {e}"))
     }
 
     /// Solve with `solver` (set up by [`solver`](Self::solver) on this
