@@ -383,3 +383,45 @@ fn bad_input() {
     assert_eq!(Criterion::parse("minmax"), Some(Criterion::MinMax));
     assert_eq!(Criterion::parse("linear"), None);
 }
+
+/// The `.sto` table: per muscle an activation and a force column [N],
+/// per free coordinate a reserve [N·m] when reserves are on; it reads back
+/// through crates/motion to the same numbers.
+#[test]
+fn storage_table_round_trip() {
+    let cm = model(&[M1, M2]);
+    let with = Options {
+        reserves: Some(Reserves::default()),
+        ..Options::default()
+    };
+    let frames = [frame([0.1, 0.0]), {
+        let mut f = frame([0.2, 0.01]);
+        f.time = 0.01;
+        f
+    }];
+    let sol = recruit(&cm, &frames, with).unwrap_or_else(|e| panic!("{e}"));
+    let table = sol.storage_table(&cm).unwrap_or_else(|e| panic!("{e}"));
+    let text = digitus_motion::write_storage(&table).unwrap_or_else(|e| panic!("{e}"));
+    let back = digitus_motion::read_storage(&text, None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        back.labels(),
+        [
+            "M1_activation",
+            "M1_force",
+            "M2_activation",
+            "M2_force",
+            "theta1_reserve",
+            "theta2_reserve"
+        ]
+    );
+    assert_eq!(back.unit("M1_force"), Some("N"));
+    assert_eq!(back.time(), Some(&[0.0, 0.01][..]));
+    // F = a F₀ at the optimal fibre length; theta2 crossed by no muscle:
+    // its reserve is its torque
+    let a = back.column("M1_activation").unwrap_or_default();
+    let f = back.column("M1_force").unwrap_or_default();
+    for (a, f) in a.iter().zip(&f) {
+        assert!((f - a * M1.5).abs() < 1e-9);
+    }
+    assert_eq!(back.column("theta2_reserve"), Some(vec![0.0, 0.01]));
+}
