@@ -286,3 +286,22 @@ fn fibre_length_slack_sensitivity_matches_finite_differences() {
         );
     }
 }
+
+/// The rigid-tendon fibre length of static optimisation: the fibre spans
+/// L − lₛᵀ along the tendon at the fixed-width pennation, so
+/// lᴹ = √((L − lₛᵀ)² + (l₀ᴹ sin α₀)²), and no shorter than the minimum
+/// fibre length when the unit is shorter than that.
+#[test]
+fn rigid_tendon_fibre_length_closed_form() {
+    let p = fdp(Millard2012::default(), 0.0);
+    let u = unit(&p);
+    let h = p.optimal_fiber_length * p.pennation_at_optimal.sin();
+    for along in [0.04, 0.05, 0.075, 0.1, 0.12] {
+        let l = p.tendon_slack_length + along;
+        let expected = (along * along + h * h).sqrt();
+        let got = u.rigid_tendon_fiber_length(l);
+        assert!((got - expected).abs() < 1e-15, "{got} against {expected}");
+    }
+    let short = u.rigid_tendon_fiber_length(p.tendon_slack_length - 0.01);
+    assert_eq!(short, u.min_fiber_length());
+}

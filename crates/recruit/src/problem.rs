@@ -305,11 +305,6 @@ impl Problem {
         self.reserves.then_some(self.n_muscles)
     }
 
-    /// Number of balanced coordinates.
-    pub(crate) fn n_coords(&self) -> usize {
-        self.n_coords
-    }
-
     /// Sets the moment entries rᵢⱼ Aᵢ (in `moment_slots` order) and the
     /// right-hand sides τⱼ − Σᵢ rᵢⱼ Pᵢ.
     pub(crate) fn set(&mut self, moments: &[Real], rhs: &[Real]) {

@@ -368,7 +368,6 @@ impl<'m> Recruiter<'m> {
         let geometry = model
             .muscles_geometry_into(&self.poses, &mut self.buffers)
             .map_err(|e| FrameError::Geometry(e.to_string()))?;
-        let n_c = self.balanced.len();
         let mut moments = Vec::new();
         let mut rhs: Vec<Real> = self.balanced.iter().map(|&c| frame.torque[c]).collect();
         for (k, u) in self.units.iter().enumerate() {
@@ -469,7 +468,6 @@ impl<'m> Recruiter<'m> {
                 reserves[c] = x[o + j];
             }
         }
-        debug_assert_eq!(self.problem.n_coords(), n_c);
         Ok(FrameSolution {
             time: frame.time,
             activations,
