@@ -30,16 +30,11 @@ pub enum FrameError {
     /// reserve problem (min Σ s² with the muscles anywhere in [0, 1]).
     #[error("{}", infeasible_message(.0))]
     Infeasible(Vec<Shortfall>),
-    /// The solver stopped without a solution on a problem that is feasible.
-    #[error(
-        "the optimiser stopped without a solution ({status}); balance residual {residual:.3e} N·m"
-    )]
-    Solver {
-        /// clarabel's status.
-        status: String,
-        /// Largest moment imbalance of its last iterate [N·m].
-        residual: Real,
-    },
+    /// The solver stopped without a solution on a problem that is feasible
+    /// (its status, and the balance residual of its last iterate when it
+    /// has one).
+    #[error("the optimiser stopped without a solution: {0}")]
+    Solver(String),
 }
 
 fn infeasible_message(list: &[Shortfall]) -> String {

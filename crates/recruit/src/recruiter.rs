@@ -416,21 +416,14 @@ impl<'m> Recruiter<'m> {
         self.problem.set(&moments, &rhs);
         let solver = match &mut self.solver {
             Some(s) => s,
-            None => {
-                self.solver
-                    .insert(self.problem.solver().map_err(|status| FrameError::Solver {
-                        status,
-                        residual: Real::NAN,
-                    })?)
-            }
+            None => self
+                .solver
+                .insert(self.problem.solver().map_err(FrameError::Solver)?),
         };
         let outcome = self
             .problem
             .solve_with(solver)
-            .map_err(|status| FrameError::Solver {
-                status,
-                residual: Real::NAN,
-            })?;
+            .map_err(FrameError::Solver)?;
         let n = self.units.len();
         let solved = matches!(
             outcome.status,
@@ -447,10 +440,12 @@ impl<'m> Recruiter<'m> {
             let mut list = self.shortfall(&moments, &rhs)?;
             list.extend(uncrossed);
             if list.is_empty() {
-                return Err(FrameError::Solver {
-                    status: format!("{status:?}"),
-                    residual,
-                });
+                let message = if residual.is_finite() {
+                    format!("{status:?}, balance residual {residual:.3e} N·m")
+                } else {
+                    format!("{status:?}")
+                };
+                return Err(FrameError::Solver(message));
             }
             return Err(FrameError::Infeasible(list));
         }
@@ -561,17 +556,12 @@ impl<'m> Recruiter<'m> {
             .collect();
         let mut p = Problem::new(&slots, self.balanced.len(), Cost::Shortfall, None);
         p.set(moments, rhs);
-        let fail = |status| FrameError::Solver {
-            status,
-            residual: Real::NAN,
-        };
-        let mut solver = p.solver().map_err(fail)?;
-        let Outcome { status, x, .. } = p.solve_with(&mut solver).map_err(fail)?;
+        let mut solver = p.solver().map_err(FrameError::Solver)?;
+        let Outcome { status, x, .. } = p.solve_with(&mut solver).map_err(FrameError::Solver)?;
         if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-            return Err(FrameError::Solver {
-                status: format!("{status:?} (least-squares reserve problem)"),
-                residual: Real::NAN,
-            });
+            return Err(FrameError::Solver(format!(
+                "{status:?} (least-squares reserve problem)"
+            )));
         }
         let o = p.reserve_offset().unwrap_or(self.units.len());
         let names = self.model.skeleton.coordinates();
