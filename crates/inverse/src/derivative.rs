@@ -80,7 +80,9 @@ impl Differentiator {
             return Err(format!("{n} samples; derivatives need at least 3"));
         }
         if points < 3 {
-            return Err(format!("a stencil of {points} points; at least 3 are needed"));
+            return Err(format!(
+                "a stencil of {points} points; at least 3 are needed"
+            ));
         }
         let p = points.min(n);
         let mut out = Differentiator {
@@ -120,7 +122,8 @@ impl Differentiator {
             return Err(format!("{} samples against {} times", x.len(), self.len()));
         }
         let p = self.points;
-        let dot = |w: &[Real], s: usize| -> Real { w.iter().zip(&x[s..s + p]).map(|(a, b)| a * b).sum() };
+        let dot =
+            |w: &[Real], s: usize| -> Real { w.iter().zip(&x[s..s + p]).map(|(a, b)| a * b).sum() };
         Ok(self
             .start
             .iter()

@@ -168,7 +168,10 @@ impl ExternalLoads {
                 let (force, point) = if f.time.len() == 1 {
                     (f.force[0], f.point[0])
                 } else {
-                    let k = f.time.partition_point(|&x| x <= t).clamp(1, f.time.len() - 1);
+                    let k = f
+                        .time
+                        .partition_point(|&x| x <= t)
+                        .clamp(1, f.time.len() - 1);
                     let w = (t - f.time[k - 1]) / (f.time[k] - f.time[k - 1]);
                     (
                         f.force[k - 1].lerp(&f.force[k], w),

@@ -61,8 +61,14 @@ impl Section {
     pub fn gain2(&self, omega: Real) -> Real {
         let (c1, s1) = (omega.cos(), -omega.sin());
         let (c2, s2) = ((2.0 * omega).cos(), -(2.0 * omega).sin());
-        let num = (self.b[0] + self.b[1] * c1 + self.b[2] * c2, self.b[1] * s1 + self.b[2] * s2);
-        let den = (1.0 + self.a[0] * c1 + self.a[1] * c2, self.a[0] * s1 + self.a[1] * s2);
+        let num = (
+            self.b[0] + self.b[1] * c1 + self.b[2] * c2,
+            self.b[1] * s1 + self.b[2] * s2,
+        );
+        let den = (
+            1.0 + self.a[0] * c1 + self.a[1] * c2,
+            self.a[0] * s1 + self.a[1] * s2,
+        );
         (num.0 * num.0 + num.1 * num.1) / (den.0 * den.0 + den.1 * den.1)
     }
 
