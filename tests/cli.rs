@@ -1098,3 +1098,170 @@ fn fit_adds_a_mechanism_and_writes_the_fitted_model() {
     assert!(!bad.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// One segment of 50 g with its centre 40 mm below a flexion hinge.
+const PENDULUM: &str = r#"format = "digitus-model"
+version = 1
+name = "pendulum"
+[[segment]]
+name = "forearm"
+[[segment]]
+name = "bob"
+[segment.inertial]
+mass_kg = 0.05
+com_m = [0.0, -0.04, 0.0]
+inertia_kg_m2 = [1e-6, 1e-6, 1e-6, 0.0, 0.0, 0.0]
+[[coordinate]]
+name = "hinge"
+range_deg = [-90.0, 90.0]
+[[joint]]
+name = "hinge"
+type = "revolute"
+parent = "forearm"
+child = "bob"
+position_m = [0.0, 0.0, 0.0]
+[[joint.axis]]
+coordinate = "hinge"
+rotation = [0.0, 0.0, 1.0]
+[[mechanism]]
+name = "gravity"
+kind = "gravity"
+forearm = "pronated"
+"#;
+
+fn static_motion(column: &str, deg: f64) -> String {
+    let mut text = format!(
+        "static\nversion=1\nnRows=20\nnColumns=2\ninDegrees=yes\nendheader\ntime\t{column}\n"
+    );
+    for i in 0..20 {
+        text.push_str(&format!("{}\t{deg}\n", i as f64 * 0.01));
+    }
+    text
+}
+
+#[test]
+fn inverse_dynamics_of_a_held_pendulum_is_its_gravity_torque() {
+    let dir = temp_dir("inverse");
+    let model = dir.join("pendulum.toml");
+    std::fs::write(&model, PENDULUM).unwrap_or_else(|e| panic!("{e}"));
+    let motion = dir.join("held.mot");
+    std::fs::write(&motion, static_motion("hinge", 60.0)).unwrap_or_else(|e| panic!("{e}"));
+    let out = dir.join("torques.sto");
+    let v = json(&[
+        "inverse-dynamics",
+        "--model",
+        model.to_str().unwrap_or_default(),
+        "--motion",
+        motion.to_str().unwrap_or_default(),
+        "--out",
+        out.to_str().unwrap_or_default(),
+        "--json",
+    ]);
+    // pronated gravity (+x) on the centre d (sin q, −cos q, 0) flexes the
+    // hinge by m g d cos q; holding it takes −m g d cos q
+    let want = -0.05 * 9.80665 * 0.04 * 60f64.to_radians().cos();
+    let peak = v["peaks"]["hinge"]["net_Nm"].as_f64().unwrap_or(f64::NAN);
+    assert!((peak - want).abs() < 1e-9, "{peak} vs {want}");
+    assert_eq!(v["filter"]["cutoff_hz"].as_f64(), Some(20.0));
+    let text = std::fs::read_to_string(&out).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        text.contains("time\thinge_moment\thinge_active_moment"),
+        "{text}"
+    );
+    assert!(text.contains("inDegrees=no"), "{text}");
+}
+
+#[test]
+fn inverse_dynamics_warns_of_coordinates_held_at_their_defaults() {
+    let dir = temp_dir("inverse-warn");
+    let motion = dir.join("wrist.mot");
+    std::fs::write(&motion, static_motion("wrist_flex", 20.0)).unwrap_or_else(|e| panic!("{e}"));
+    let out = digitus(&[
+        "inverse-dynamics",
+        "--motion",
+        motion.to_str().unwrap_or_default(),
+        "--filter",
+        "none",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("warning: coordinate 'mcp2_flex' not in the file"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("wrist_flex"));
+}
+
+#[test]
+fn inverse_dynamics_errors_name_the_file_and_what_is_wrong() {
+    let dir = temp_dir("inverse-errors");
+    let unknown = dir.join("unknown.mot");
+    std::fs::write(&unknown, static_motion("mcp2_flx", 10.0)).unwrap_or_else(|e| panic!("{e}"));
+    let path = unknown.to_str().unwrap_or_default();
+    fails_with(&["inverse-dynamics", "--motion", path], "unknown.mot");
+    fails_with(
+        &["inverse-dynamics", "--motion", path],
+        "column 'mcp2_flx' is no coordinate of the model, did you mean 'mcp2_flex'?",
+    );
+    let missing = dir.join("missing.mot");
+    fails_with(
+        &[
+            "inverse-dynamics",
+            "--motion",
+            missing.to_str().unwrap_or_default(),
+        ],
+        "missing.mot",
+    );
+    let bad = dir.join("bad.mot");
+    std::fs::write(&bad, "no header here\ntime\twrist_flex\n0\t1\n")
+        .unwrap_or_else(|e| panic!("{e}"));
+    fails_with(
+        &[
+            "inverse-dynamics",
+            "--motion",
+            bad.to_str().unwrap_or_default(),
+        ],
+        "bad.mot",
+    );
+    let good = dir.join("good.mot");
+    std::fs::write(&good, static_motion("wrist_flex", 10.0)).unwrap_or_else(|e| panic!("{e}"));
+    let good = good.to_str().unwrap_or_default();
+    fails_with(
+        &["inverse-dynamics", "--motion", good, "--filter", "fast"],
+        "--filter 'fast'",
+    );
+    fails_with(
+        &["inverse-dynamics", "--motion", good, "--filter", "80"],
+        "Nyquist",
+    );
+    let loads = dir.join("loads.sto");
+    std::fs::write(
+        &loads,
+        "loads\nversion=1\nnRows=1\nnColumns=4\ninDegrees=no\ntip.segment=distal9\nendheader\ntime\ttip_vx\ttip_vy\ttip_vz\n0\t1\t0\t0\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    fails_with(
+        &[
+            "inverse-dynamics",
+            "--motion",
+            good,
+            "--external",
+            loads.to_str().unwrap_or_default(),
+        ],
+        "unknown segment 'distal9'",
+    );
+    let out = dir.join("t.sto");
+    fails_with(
+        &[
+            "inverse-dynamics",
+            "--motion",
+            good,
+            "--filter",
+            "80",
+            "--out",
+            out.to_str().unwrap_or_default(),
+        ],
+        "Nyquist",
+    );
+    assert!(!out.exists(), "no output file after an error");
+}

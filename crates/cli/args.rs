@@ -195,6 +195,48 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Joint torques of a recorded motion by inverse dynamics
+    /// (docs/inverse-dynamics.md): zero-phase Butterworth filtering,
+    /// finite-difference q̇ and q̈, recursive Newton-Euler with the model's
+    /// gravity and external point forces, minus the passive joint torques.
+    ///
+    /// Writes OpenSim's inverse-dynamics layout with --out: `time`, then
+    /// `<coordinate>_moment` (net, N·m), then `<coordinate>_active_moment`
+    /// (net minus passive); --json prints {"frames", "filter", "peaks":
+    /// {name: {"net_Nm", "net_time_s", "active_Nm", "active_time_s"}},
+    /// "warnings", "written"}.
+    InverseDynamics {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// Coordinates over time (.mot, .sto or .csv; degrees or radians as
+        /// the header or column units say). Coordinates absent from the
+        /// file are held at their defaults (with a warning).
+        #[arg(long, value_name = "FILE")]
+        motion: PathBuf,
+        /// Low-pass cut-off [Hz] of the zero-phase Butterworth filter
+        /// applied to the coordinates, or `none`.
+        #[arg(long, value_name = "HZ", default_value = "20")]
+        filter: String,
+        /// One-pass order of the Butterworth filter (the zero-phase filter
+        /// has twice this order).
+        #[arg(long, value_name = "N", default_value_t = 2)]
+        filter_order: usize,
+        /// Samples in each finite-difference stencil for q̇ and q̈.
+        #[arg(long, value_name = "N", default_value_t = 9)]
+        stencil: usize,
+        /// External point forces (.sto: per force NAME a header line
+        /// NAME.segment=SEGMENT and columns NAME_vx/vy/vz [N, forearm
+        /// frame], NAME_px/py/pz [m, segment frame]).
+        #[arg(long, value_name = "FILE")]
+        external: Option<PathBuf>,
+        /// Write the torques here (.sto or .mot).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Moment-arm validation against cadaver data (docs/validation.md):
     /// the index finger against An et al. 1983, the wrist against Loren et
     /// al. 1996 (seed 003 Table 3), with an HTML report.

@@ -109,6 +109,29 @@ pub fn run(command: &Command) -> Result<Report> {
             let c = load::model(model.model.as_deref())?.compile()?;
             crate::muscle::state(&c, name, set, *activation)
         }
+        Command::InverseDynamics {
+            model,
+            motion,
+            filter,
+            filter_order,
+            stencil,
+            external,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::inverse::run(
+                &m,
+                &crate::inverse::Inputs {
+                    motion,
+                    filter,
+                    filter_order: *filter_order,
+                    stencil: *stencil,
+                    external: external.as_deref(),
+                    out: out.as_deref(),
+                },
+            )
+        }
         Command::Simulate {
             model,
             protocol,
@@ -435,6 +458,7 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::MomentArms { json, .. }
         | Command::FitSlack { json, .. }
         | Command::Simulate { json, .. }
+        | Command::InverseDynamics { json, .. }
         | Command::Validate { json, .. }
         | Command::Mechanisms { json }
         | Command::Synth { json, .. }
