@@ -374,7 +374,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let k = usize::from(coordinate == "wrist_flex");
         let ours = peak(k, coordinate);
         println!(
-            "| {coordinate} | {seed} | {ours:.4} | {:.2} | {} |",
+            "| {coordinate} | {seed} | {ours:.5} | {:.2} | {} |",
             ours / seed,
             results[k].0
         );

@@ -5,6 +5,12 @@
 //! conical middle phalanges' axial Ixx = (3/10) m (R⁵ − r⁵)/(R³ − r³)), in
 //! the file's segment axes (long axis Y), and the file's joints sit at
 //! Table 2's lengths and Table 3's wrist-MCP distances.
+//!
+//! Two of Table 2's 27 checkable cells do not fit its own solids, and each
+//! fits after swapping two digits: D1 PP's Ixx 3.384 g·cm² is the
+//! cylinder's 3.835 (3.834 printed as 3.384?), and D2 PP's Iyy = Izz 59.82
+//! g·cm² is that of a 5.86 cm cylinder where the table says 5.68 cm. The
+//! model file keeps the printed values; the test checks both findings.
 
 use digitus_math::Vec3;
 use std::path::Path;
@@ -54,18 +60,31 @@ fn table2_inertias_are_those_of_the_papers_cylinders_and_cones() {
             0.3 * m * (big.powi(5) - small.powi(5)) / (big.powi(3) - small.powi(3))
         };
         let file_axial = g_cm2(mp.inertia[(1, 1)]);
-        assert!(
-            (file_axial - axial).abs() < 0.01 * axial,
-            "{name}: axial {file_axial} g cm² vs {axial}"
-        );
+        if name == "proximal1" {
+            // the printed 3.384 is 12 % off; 3.834 is within rounding
+            assert!((file_axial - axial).abs() > 0.1 * axial);
+            assert!((3.834 - axial).abs() < 0.001 * axial, "{axial}");
+        } else {
+            assert!(
+                (file_axial - axial).abs() < 0.005 * axial,
+                "{name}: axial {file_axial} g cm² vs {axial}"
+            );
+        }
         if dp == dd {
-            let transverse = m * (3.0 * rp * rp + l * l) / 12.0;
+            let transverse = |l: f64| m * (3.0 * rp * rp + l * l) / 12.0;
             for k in [0, 2] {
                 let file = g_cm2(mp.inertia[(k, k)]);
-                assert!(
-                    (file - transverse).abs() < 0.01 * transverse,
-                    "{name}: transverse {file} g cm² vs {transverse}"
-                );
+                if name == "proximal2" {
+                    // 59.82 is 6 % off at 5.68 cm, within rounding at 5.86 cm
+                    assert!((file - transverse(l)).abs() > 0.05 * file);
+                    assert!((file - transverse(5.86)).abs() < 0.002 * file);
+                } else {
+                    assert!(
+                        (file - transverse(l)).abs() < 0.005 * file,
+                        "{name}: transverse {file} g cm² vs {}",
+                        transverse(l)
+                    );
+                }
             }
         }
     }
