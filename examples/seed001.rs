@@ -26,10 +26,13 @@ use digitus_model::{ForearmOrientation, Gravity, MechanismKind, Model, hand};
 use digitus_motion::{Metadata, Table};
 use std::path::{Path, PathBuf};
 
+/// One row of Table 2 (see [`TABLE2`]).
+type Row = (&'static str, &'static str, Real, Real, Real, Real, Real, Real);
+
 /// Seed 001 Table 2: (digitus segment, paper's name, length [cm],
 /// proximal and distal diameter [cm], mass [g], Ixx (about the long axis),
 /// Iyy = Izz [g·cm²]).
-const TABLE2: [(&str, &str, Real, Real, Real, Real, Real, Real); 15] = [
+const TABLE2: [Row; 15] = [
     ("distal1", "D1 DP", 3.26, 2.06, 2.06, 11.72, 6.219, 13.49),
     ("proximal1", "D1 PP", 2.01, 2.06, 2.06, 7.23, 3.384, 4.351),
     (
