@@ -27,7 +27,16 @@ use digitus_motion::{Metadata, Table};
 use std::path::{Path, PathBuf};
 
 /// One row of Table 2 (see [`TABLE2`]).
-type Row = (&'static str, &'static str, Real, Real, Real, Real, Real, Real);
+type Row = (
+    &'static str,
+    &'static str,
+    Real,
+    Real,
+    Real,
+    Real,
+    Real,
+    Real,
+);
 
 /// Seed 001 Table 2: (digitus segment, paper's name, length [cm],
 /// proximal and distal diameter [cm], mass [g], Ixx (about the long axis),
