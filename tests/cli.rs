@@ -1203,6 +1203,16 @@ fn inverse_dynamics_errors_name_the_file_and_what_is_wrong() {
         &["inverse-dynamics", "--motion", path],
         "column 'mcp2_flx' is no coordinate of the model, did you mean 'mcp2_flex'?",
     );
+    let far = dir.join("far.mot");
+    std::fs::write(&far, static_motion("wrist_flex", 150.0)).unwrap_or_else(|e| panic!("{e}"));
+    fails_with(
+        &[
+            "inverse-dynamics",
+            "--motion",
+            far.to_str().unwrap_or_default(),
+        ],
+        "far.mot: column 'wrist_flex', row 1 (t = 0 s): 150 deg is outside the coordinate's range [-70, 70] deg",
+    );
     let missing = dir.join("missing.mot");
     fails_with(
         &[

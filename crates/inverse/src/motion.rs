@@ -70,8 +70,9 @@ impl Recorded {
     /// # Errors
     /// [`InverseError::Input`] for a column that is no coordinate of the
     /// model (with the closest name), a table without time or with fewer
-    /// than 3 rows, non-finite values, or a unit that is not an angle for a
-    /// rotational coordinate.
+    /// than 3 rows, non-finite values, values outside a clamped
+    /// coordinate's range (an impossible posture), or a unit that is not an
+    /// angle for a rotational coordinate.
     pub fn from_table(
         model: &CompiledModel,
         table: &Table,
@@ -148,6 +149,22 @@ impl Recorded {
                         names[c.index()],
                         i + 1,
                         time[i]
+                    )));
+                }
+                let spec = &sk.coordinates()[c.index()];
+                let [lo, hi] = spec.range;
+                if spec.clamped && !(lo..=hi).contains(v) {
+                    let (shown, unit, scale) = match spec.motion {
+                        AxisMotion::Rotation => (v.to_degrees(), "deg", Real::to_degrees(1.0)),
+                        AxisMotion::Translation => (*v, "m", 1.0),
+                    };
+                    return Err(input(format!(
+                        "column '{}', row {} (t = {} s): {shown} {unit} is outside the coordinate's range [{}, {}] {unit}",
+                        names[c.index()],
+                        i + 1,
+                        time[i],
+                        lo * scale,
+                        hi * scale
                     )));
                 }
                 q[i][c.index()] = *v;
