@@ -1275,3 +1275,36 @@ fn inverse_dynamics_errors_name_the_file_and_what_is_wrong() {
     );
     assert!(!out.exists(), "no output file after an error");
 }
+
+#[test]
+fn recruit_balances_the_torques_or_names_what_is_missing() {
+    let dir = temp_dir("recruit");
+    let motion = dir.join("wrist.mot");
+    std::fs::write(&motion, static_motion("wrist_flex", 20.0)).unwrap_or_else(|e| panic!("{e}"));
+    let m = motion.to_str().unwrap_or_default();
+    let out = dir.join("out");
+    let v = json(&[
+        "recruit",
+        "--motion",
+        m,
+        "--reserves",
+        "--out",
+        out.to_str().unwrap_or_default(),
+        "--json",
+    ]);
+    let residual = v["max_residual_Nm"].as_f64().unwrap_or(f64::NAN);
+    assert!(residual < 1e-8, "moment imbalance {residual} N m");
+    assert_eq!(v["criterion"].as_str(), Some("quadratic"));
+    assert_eq!(v["time_s"].as_array().map(Vec::len), Some(20));
+    let text =
+        std::fs::read_to_string(out.join("recruitment.sto")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(text.contains("FDP2_activation\tFDP2_force"), "{text}");
+    assert!(text.contains("dip2_flex_reserve"), "{text}");
+    // the default hand's fibres alone cannot be balanced at the DIP
+    // (docs/recruitment.md): without reserves the frame is named
+    fails_with(&["recruit", "--motion", m], "dip2_flex short by");
+    fails_with(
+        &["recruit", "--motion", m, "--criterion", "cubic"],
+        "--criterion 'cubic'",
+    );
+}

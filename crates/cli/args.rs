@@ -25,6 +25,33 @@ pub struct ModelArg {
     pub model: Option<PathBuf>,
 }
 
+/// A recorded motion and how it is smoothed and differentiated (shared by
+/// the commands that run inverse dynamics).
+#[derive(Args, Debug, Clone)]
+pub struct MotionArgs {
+    /// Coordinates over time (.mot, .sto or .csv; degrees or radians as
+    /// the header or column units say). Coordinates absent from the
+    /// file are held at their defaults (with a warning).
+    #[arg(long, value_name = "FILE")]
+    pub motion: PathBuf,
+    /// Low-pass cut-off [Hz] of the zero-phase Butterworth filter
+    /// applied to the coordinates, or `none`.
+    #[arg(long, value_name = "HZ", default_value = "20")]
+    pub filter: String,
+    /// One-pass order of the Butterworth filter (the zero-phase filter
+    /// has twice this order).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    pub filter_order: usize,
+    /// Samples in each finite-difference stencil for q̇ and q̈.
+    #[arg(long, value_name = "N", default_value_t = 9)]
+    pub stencil: usize,
+    /// External point forces (.sto: per force NAME a header line
+    /// NAME.segment=SEGMENT and columns NAME_vx/vy/vz [N, forearm
+    /// frame], NAME_px/py/pz [m, segment frame]).
+    #[arg(long, value_name = "FILE")]
+    pub external: Option<PathBuf>,
+}
+
 /// The commands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
@@ -209,29 +236,45 @@ pub enum Command {
         /// The model.
         #[command(flatten)]
         model: ModelArg,
-        /// Coordinates over time (.mot, .sto or .csv; degrees or radians as
-        /// the header or column units say). Coordinates absent from the
-        /// file are held at their defaults (with a warning).
-        #[arg(long, value_name = "FILE")]
-        motion: PathBuf,
-        /// Low-pass cut-off [Hz] of the zero-phase Butterworth filter
-        /// applied to the coordinates, or `none`.
-        #[arg(long, value_name = "HZ", default_value = "20")]
-        filter: String,
-        /// One-pass order of the Butterworth filter (the zero-phase filter
-        /// has twice this order).
-        #[arg(long, value_name = "N", default_value_t = 2)]
-        filter_order: usize,
-        /// Samples in each finite-difference stencil for q̇ and q̈.
-        #[arg(long, value_name = "N", default_value_t = 9)]
-        stencil: usize,
-        /// External point forces (.sto: per force NAME a header line
-        /// NAME.segment=SEGMENT and columns NAME_vx/vy/vz [N, forearm
-        /// frame], NAME_px/py/pz [m, segment frame]).
-        #[arg(long, value_name = "FILE")]
-        external: Option<PathBuf>,
+        /// The motion and its processing.
+        #[command(flatten)]
+        motion: MotionArgs,
         /// Write the torques here (.sto or .mot).
         #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+        /// Print the result as JSON on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Muscle recruitment over a recorded motion by static optimisation
+    /// (docs/recruitment.md): inverse dynamics as `inverse-dynamics`, then
+    /// per frame the activations whose rigid-tendon forces deliver the
+    /// active joint torques, minimising Σ a² (quadratic), Σ aᵖ (power:P) or
+    /// the largest activation (minmax), with clarabel.
+    ///
+    /// An infeasible frame is an error naming the coordinates and the
+    /// torque missing; --reserves adds reserve torques (cost (s/τ_opt)²)
+    /// and the run goes on. --out DIR writes DIR/recruitment.sto
+    /// (`<muscle>_activation`, `<muscle>_force` [N], `<coordinate>_reserve`
+    /// [N·m]); --json prints {"criterion", "muscles",
+    /// "balanced_coordinates", "time_s", "activations", "forces_N",
+    /// "reserves_Nm", "max_residual_Nm", "max_reserve_Nm", "written"}.
+    Recruit {
+        /// The model.
+        #[command(flatten)]
+        model: ModelArg,
+        /// The motion and its processing.
+        #[command(flatten)]
+        motion: MotionArgs,
+        /// The criterion: quadratic, minmax or power:P (P >= 1).
+        #[arg(long, value_name = "NAME", default_value = "quadratic")]
+        criterion: String,
+        /// Reserve actuators on every balanced coordinate with this optimal
+        /// torque [N·m] (1e-3 if given without a value); none if omitted.
+        #[arg(long, value_name = "TAU_OPT_NM", num_args = 0..=1, default_missing_value = "1e-3")]
+        reserves: Option<f64>,
+        /// Folder of recruitment.sto.
+        #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         /// Print the result as JSON on stdout.
         #[arg(long)]

@@ -112,24 +112,27 @@ pub fn run(command: &Command) -> Result<Report> {
         Command::InverseDynamics {
             model,
             motion,
-            filter,
-            filter_order,
-            stencil,
-            external,
             out,
             json: _,
         } => {
             let m = load::model(model.model.as_deref())?;
-            crate::inverse::run(
+            crate::inverse::run(&m, &motion_inputs(motion, out.as_deref()))
+        }
+        Command::Recruit {
+            model,
+            motion,
+            criterion,
+            reserves,
+            out,
+            json: _,
+        } => {
+            let m = load::model(model.model.as_deref())?;
+            crate::recruit::run(
                 &m,
-                &crate::inverse::Inputs {
-                    motion,
-                    filter,
-                    filter_order: *filter_order,
-                    stencil: *stencil,
-                    external: external.as_deref(),
-                    out: out.as_deref(),
-                },
+                &motion_inputs(motion, None),
+                criterion,
+                *reserves,
+                out.as_deref(),
             )
         }
         Command::Simulate {
@@ -459,6 +462,7 @@ pub fn wants_json(command: &Command) -> bool {
         | Command::FitSlack { json, .. }
         | Command::Simulate { json, .. }
         | Command::InverseDynamics { json, .. }
+        | Command::Recruit { json, .. }
         | Command::Validate { json, .. }
         | Command::Mechanisms { json }
         | Command::Synth { json, .. }
@@ -832,5 +836,20 @@ fn effect(mechanics: bool) -> &'static str {
         ""
     } else {
         " (no effect on mechanics)"
+    }
+}
+
+/// The inverse dynamics' inputs from the command line.
+fn motion_inputs<'a>(
+    m: &'a crate::args::MotionArgs,
+    out: Option<&'a std::path::Path>,
+) -> crate::inverse::Inputs<'a> {
+    crate::inverse::Inputs {
+        motion: &m.motion,
+        filter: &m.filter,
+        filter_order: m.filter_order,
+        stencil: m.stencil,
+        external: m.external.as_deref(),
+        out,
     }
 }

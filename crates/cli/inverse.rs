@@ -3,8 +3,8 @@
 
 use crate::Report;
 use anyhow::{Context, Result, bail};
-use digitus_inverse::{ExternalLoads, LowPass, Recorded, Smoothing, solve};
-use digitus_model::Model;
+use digitus_inverse::{ExternalLoads, InverseDynamics, LowPass, Recorded, Smoothing, solve};
+use digitus_model::{CompiledModel, Model};
 use digitus_motion::Format;
 use serde_json::{Map, Value, json};
 use std::fmt::Write as _;
@@ -42,13 +42,37 @@ fn filter(text: &str, order: usize) -> Result<Option<LowPass>> {
     Ok(Some(LowPass { order, cutoff_hz }))
 }
 
-/// Run the inverse dynamics of `inputs.motion` on `model`.
-pub fn run(model: &Model, inputs: &Inputs) -> Result<Report> {
-    let compiled = model.compile()?;
+/// The inverse dynamics of `inputs.motion` on `compiled` (its output file
+/// not written), the smoothing used and the wall time [s].
+pub(crate) fn torques(
+    compiled: &CompiledModel,
+    inputs: &Inputs,
+) -> Result<(InverseDynamics, Smoothing, f64)> {
     let smoothing = Smoothing {
         filter: filter(inputs.filter, inputs.filter_order)?,
         points: inputs.stencil,
     };
+    let recorded = Recorded::read(compiled, inputs.motion)?;
+    let external = inputs
+        .external
+        .map(|p| ExternalLoads::read(compiled, p))
+        .transpose()?;
+    let start = std::time::Instant::now();
+    let id = solve(compiled, &recorded, &smoothing, external.as_ref())?;
+    Ok((id, smoothing, start.elapsed().as_secs_f64()))
+}
+
+/// The inverse dynamics' warnings as messages.
+pub(crate) fn warnings(id: &InverseDynamics) -> Vec<String> {
+    id.warnings
+        .iter()
+        .map(|w| format!("warning: {w}"))
+        .collect()
+}
+
+/// Run the inverse dynamics of `inputs.motion` on `model`.
+pub fn run(model: &Model, inputs: &Inputs) -> Result<Report> {
+    let compiled = model.compile()?;
     if let Some(out) = inputs.out
         && Format::from_path(out) != Some(Format::Storage)
     {
@@ -57,19 +81,8 @@ pub fn run(model: &Model, inputs: &Inputs) -> Result<Report> {
             out.display()
         );
     }
-    let recorded = Recorded::read(&compiled, inputs.motion)?;
-    let external = inputs
-        .external
-        .map(|p| ExternalLoads::read(&compiled, p))
-        .transpose()?;
-    let start = std::time::Instant::now();
-    let id = solve(&compiled, &recorded, &smoothing, external.as_ref())?;
-    let wall = start.elapsed().as_secs_f64();
-    let mut messages: Vec<String> = id
-        .warnings
-        .iter()
-        .map(|w| format!("warning: {w}"))
-        .collect();
+    let (id, smoothing, wall) = torques(&compiled, inputs)?;
+    let mut messages = warnings(&id);
     messages.push(format!(
         "{}: {} frames in {:.3} s",
         inputs.motion.display(),
@@ -139,7 +152,7 @@ pub fn run(model: &Model, inputs: &Inputs) -> Result<Report> {
     })
 }
 
-fn describe(s: &Smoothing) -> String {
+pub(crate) fn describe(s: &Smoothing) -> String {
     match s.filter {
         Some(f) => format!(
             "{} Hz, Butterworth order {} forward-backward",

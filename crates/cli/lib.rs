@@ -12,6 +12,7 @@ pub mod load;
 pub mod muscle;
 pub mod plot;
 pub mod probe;
+pub mod recruit;
 pub mod simulate;
 pub mod validate;
 
