@@ -228,7 +228,10 @@ fn posture(p: &[(&str, Real)]) -> Vec<(String, Real)> {
 
 /// A motion through `postures` (coordinate, degrees) reached at the given
 /// times [s] by minimum-jerk moves, sampled at 100 Hz.
-fn motion(keys: &[(Real, Vec<(String, Real)>)], end: Real) -> Table {
+fn motion(
+    keys: &[(Real, Vec<(String, Real)>)],
+    end: Real,
+) -> Result<Table, digitus_motion::MotionError> {
     let mut names: Vec<&str> = keys
         .iter()
         .flat_map(|(_, p)| p.iter().map(|(n, _)| n.as_str()))
@@ -262,17 +265,16 @@ fn motion(keys: &[(Real, Vec<(String, Real)>)], end: Real) -> Table {
                 .collect()
         })
         .collect();
-    Table::new(
+    Ok(Table::new(
         names.iter().map(|n| n.to_string()).collect(),
         Some(time),
         rows,
-    )
-    .expect("a valid table")
+    )?
     .with_meta(Metadata {
         name: Some("seed 001 reconstruction".into()),
         in_degrees: Some(true),
         ..Metadata::default()
-    })
+    }))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -315,7 +317,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (3.5, rest),
         ],
         3.5,
-    );
+    )?;
     // a single coordinate through (time [s], degrees) keys
     let one = |name: &str, keys: &[(Real, Real)]| {
         let keys: Vec<(Real, Vec<(String, Real)>)> = keys
@@ -338,7 +340,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (4.25, 0.0),
             (4.5, 0.0),
         ],
-    );
+    )?;
     // wrist: abduction (radial) first, then adduction (ulnar); the default
     // skeleton's range is 10° radial, 25° ulnar
     let wrist_dev = one(
@@ -353,7 +355,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (4.0, 0.0),
             (4.25, 0.0),
         ],
-    );
+    )?;
     let smoothing = Smoothing::default();
     let mut results = Vec::new();
     for (file, table, model) in [

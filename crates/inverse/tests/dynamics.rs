@@ -213,41 +213,8 @@ fn forward_simulation_with_known_torques_is_inverted() {
     }
 }
 
-/// One segment of mass m with its centre d below a flexion hinge (z).
-const PENDULUM: &str = r#"
-format = "digitus-model"
-version = 1
-name = "pendulum"
-
-[[segment]]
-name = "forearm"
-
-[[segment]]
-name = "bob"
-[segment.inertial]
-mass_kg = 0.05
-com_m = [0.0, -0.04, 0.0]
-inertia_kg_m2 = [1e-6, 1e-6, 1e-6, 0.0, 0.0, 0.0]
-
-[[coordinate]]
-name = "hinge"
-range_deg = [-90.0, 90.0]
-
-[[joint]]
-name = "hinge"
-type = "revolute"
-parent = "forearm"
-child = "bob"
-position_m = [0.0, 0.0, 0.0]
-[[joint.axis]]
-coordinate = "hinge"
-rotation = [0.0, 0.0, 1.0]
-
-[[mechanism]]
-name = "gravity"
-kind = "gravity"
-forearm = "pronated"
-"#;
+/// One segment of 50 g with its centre 40 mm below a flexion hinge (z).
+const PENDULUM: &str = include_str!("../../../tests/fixtures/pendulum.toml");
 
 #[test]
 fn static_pendulum_needs_the_closed_form_gravity_torque() {
