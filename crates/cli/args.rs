@@ -258,7 +258,7 @@ pub enum Command {
     /// (`<muscle>_activation`, `<muscle>_force` [N], `<coordinate>_reserve`
     /// [N·m]); --json prints {"criterion", "muscles",
     /// "balanced_coordinates", "time_s", "activations", "forces_N",
-    /// "reserves_Nm", "max_residual_Nm", "max_reserve_Nm", "written"}.
+    /// "reserves_Nm", "max_residual_Nm", "max_reserve_Nm", "warnings", "written", "wall_time_s"}.
     Recruit {
         /// The model.
         #[command(flatten)]
