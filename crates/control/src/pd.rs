@@ -29,12 +29,14 @@
 //! forward_dynamics_prescribed`. Integration ([`PdMethod`]): by default
 //! each independent chain of controlled joints (a digit on its held
 //! metacarpal) on a skeleton of its own, by digitus-sim's explicit
-//! Dormand-Prince 5(4); with passive forces, or on request, the whole
-//! skeleton by digitus-sim's ESDIRK3(2).
+//! Dormand-Prince 5(4), its forward dynamics by digitus-body's
+//! `SerialChain` when its joints are hinges on one path (a digit: a few
+//! hundred flops per call, the tree's otherwise); with passive forces, or
+//! on request, the whole skeleton by digitus-sim's ESDIRK3(2).
 
 use crate::ControlError;
 use crate::chain::chains;
-use digitus_body::{CoordinateIndex, DynamicsWorkspace, Skeleton};
+use digitus_body::{CoordinateIndex, DynamicsWorkspace, MAX_LINKS, SerialChain, Skeleton};
 use digitus_math::{Real, Vec3};
 use digitus_model::CompiledModel;
 use digitus_sim::{OdeOptions, OdeSystem, Solution, integrate, integrate_explicit};
@@ -156,6 +158,9 @@ struct Plant<'a> {
     q0: Vec<Real>,
     gravity: Vec3,
     passive: bool,
+    /// The controlled joints as a serial chain (a digit on its held
+    /// metacarpal): its own forward dynamics instead of the tree's.
+    serial: Option<SerialChain>,
     /// The right-hand side's buffers (reused: no allocation per call).
     work: RefCell<PlantWork>,
 }
@@ -176,6 +181,17 @@ impl OdeSystem for Plant<'_> {
 
     fn derivative(&self, _t: Real, y: &[Real], dydt: &mut [Real]) -> Result<(), String> {
         let n = self.joints.len();
+        if let Some(serial) = &self.serial {
+            let mut tau = [0.0; MAX_LINKS];
+            for (k, j) in self.joints.iter().enumerate() {
+                tau[k] = j.torque(y[k], y[n + k]);
+            }
+            dydt[..n].copy_from_slice(&y[n..]);
+            let (q, u) = y.split_at(n);
+            return serial
+                .forward_dynamics(q, u, &tau[..n], &self.gravity, &mut dydt[n..])
+                .map_err(|e| e.to_string());
+        }
         let mut work = self.work.borrow_mut();
         let PlantWork {
             q,
@@ -307,13 +323,15 @@ pub fn simulate(
         Some(chains) => {
             let mut plants = Vec::with_capacity(chains.len());
             for chain in chains {
+                let local = chain.local(&q0);
                 let plant = Plant {
                     model,
                     skeleton: &chain.skeleton,
                     joints: chain.joints.iter().map(|&k| joints[k].clone()).collect(),
                     controlled: chain.controlled.clone(),
                     held: chain.held.iter().map(|c| (*c, 0.0)).collect(),
-                    q0: chain.local(&q0),
+                    serial: chain.skeleton.serial_chain(&local, &chain.controlled),
+                    q0: local,
                     gravity: chain
                         .gravity(sk, &q0, &gravity)
                         .map_err(ControlError::Simulation)?,
@@ -339,6 +357,7 @@ pub fn simulate(
                 q0,
                 gravity,
                 passive: options.passive,
+                serial: None,
                 work: RefCell::default(),
             };
             whole_options = PdOptions {
