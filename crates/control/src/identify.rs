@@ -5,14 +5,15 @@
 //! * [`least_squares`]: digitus' own, a bounded Levenberg-Marquardt fit of
 //!   the simulated to the measured angles at every sample (digitus-fit),
 //!   one independent chain (digit) at a time, with finite-difference
-//!   sensitivities of the simulated trajectory, started from the best of
-//!   the given start (e.g. [`descriptor_estimate`]) and two
-//!   [`torque_estimate`]s, with standard errors and the parameters the data
-//!   cannot determine named.
+//!   sensitivities of the simulated trajectory (on the nominal run's
+//!   integration steps), fitted from the given start (e.g.
+//!   [`descriptor_estimate`]) and, unless that fit reaches the noise floor,
+//!   from two [`torque_estimate`]s, the best kept, with standard errors and
+//!   the parameters the data cannot determine named.
 
 use crate::ControlError;
 use crate::descriptors::{Descriptors, descriptors, rmse};
-use crate::pd::{Grasp, JointControl, PdOptions, simulate};
+use crate::pd::{Grasp, JointControl, PdOptions, Schedule, simulate, simulate_on};
 use digitus_fit::{Options, Problem, levenberg_marquardt, standard_errors};
 use digitus_math::Real;
 use digitus_model::CompiledModel;
@@ -470,8 +471,8 @@ fn joint_rmse(grasp: &Grasp, measured: &Measured) -> Result<Vec<Real>, ControlEr
         .collect()
 }
 
-/// (variables, residuals, relative_bound) of the last simulation.
-type LastResiduals = (Vec<Real>, Vec<Real>, bool);
+/// (variables, residuals, relative_bound, steps) of the last simulation.
+type LastResiduals = (Vec<Real>, Vec<Real>, bool, Schedule);
 
 /// The angle residuals as a least-squares problem in log-parameters
 /// (every parameter positive; relative finite-difference steps), the
@@ -483,6 +484,8 @@ struct AngleFit<'a> {
     pd: &'a PdOptions,
     step: Real,
     central: bool,
+    /// Finite differences on the nominal simulation's steps.
+    replay: bool,
     /// Variables log Kᵖ, log Kᵈ, log(Mᵐᵃˣ/(Kᵖ |θᶠ − θ⁰|)) (the bound
     /// relative to the initial PD torque) instead of the three logarithms.
     relative_bound: bool,
@@ -523,30 +526,40 @@ impl AngleFit<'_> {
             .collect()
     }
 
-    fn residuals(&self, x: &[Real], r: &mut [Real]) -> Result<(), String> {
+    /// The residuals at `x` and the steps their simulation took.
+    fn residuals(&self, x: &[Real], r: &mut [Real]) -> Result<Schedule, String> {
         // the solver asks for the residuals of an accepted trial again with
         // its Jacobian: the last simulation is kept
-        if let Some((last_x, last_r, relative)) = self.last.borrow().as_ref()
+        if let Some((last_x, last_r, relative, steps)) = self.last.borrow().as_ref()
             && last_x == x
             && *relative == self.relative_bound
         {
             r.copy_from_slice(last_r);
-            return Ok(());
+            return Ok(steps.clone());
         }
-        self.simulate_residuals(x, r)?;
-        *self.last.borrow_mut() = Some((x.to_vec(), r.to_vec(), self.relative_bound));
-        Ok(())
+        let steps = self.simulate_residuals(x, r, None)?;
+        *self.last.borrow_mut() =
+            Some((x.to_vec(), r.to_vec(), self.relative_bound, steps.clone()));
+        Ok(steps)
     }
 
-    fn simulate_residuals(&self, x: &[Real], r: &mut [Real]) -> Result<(), String> {
+    /// Simulate at `x` (on the steps `replay`, if given) into the
+    /// residuals `r`; the steps taken come back.
+    fn simulate_residuals(
+        &self,
+        x: &[Real],
+        r: &mut [Real],
+        replay: Option<&Schedule>,
+    ) -> Result<Schedule, String> {
         let p = self.parameters(x);
         let controls = self.measured.controls(&p);
-        let grasp = simulate(
+        let (grasp, steps) = simulate_on(
             self.model,
             &controls,
             &self.measured.times,
             self.base,
             self.pd,
+            replay,
         )
         .map_err(|e| e.to_string())?;
         self.simulations.set(self.simulations.get() + 1);
@@ -556,7 +569,7 @@ impl AngleFit<'_> {
                 r[k * n + i] = s[i] - m[i];
             }
         }
-        Ok(())
+        Ok(steps)
     }
 }
 
@@ -579,17 +592,19 @@ impl Problem for AngleFit<'_> {
         r: &mut [Real],
         jacobian: Option<&mut Mat<Real>>,
     ) -> Result<(), String> {
-        self.residuals(p, r)?;
+        let steps = self.residuals(p, r)?;
         if let Some(j) = jacobian {
+            // the differences on the nominal run's steps: smooth in p
+            let replay = self.replay.then_some(&steps);
             let m = r.len();
             let (mut plus, mut minus) = (vec![0.0; m], vec![0.0; m]);
             let mut q = p.to_vec();
             for c in 0..p.len() {
                 q[c] = p[c] + self.step;
-                self.simulate_residuals(&q, &mut plus)?;
+                self.simulate_residuals(&q, &mut plus, replay)?;
                 if self.central {
                     q[c] = p[c] - self.step;
-                    self.simulate_residuals(&q, &mut minus)?;
+                    self.simulate_residuals(&q, &mut minus, replay)?;
                 } else {
                     minus.copy_from_slice(r);
                 }
@@ -608,6 +623,53 @@ impl Problem for AngleFit<'_> {
 /// torque Kᵖ|θᶠ − θ⁰| (not from the paper: above 1 the bound does not bind
 /// in a flexion from rest; 10 % more lets the fit reach "never binds").
 const RELATIVE_BOUND_MAX: Real = 1.1;
+
+/// A digit's fit from one start is kept without trying the others when its
+/// cost is at most this many times [`noise_floor`]. Not from the paper: on
+/// the synthetic cohort (docs/identification.md) the fits started at the
+/// truth end at 1.0-5.5 times the floor (the θ⁰ and θᶠ taken from single
+/// noisy samples add offsets the settled tail's variance does not see),
+/// the local minima the other starts fall into at 9-180 times.
+const ACCEPT_FLOOR_FACTOR: Real = 8.0;
+/// The share of a trial's samples at its end taken as settled (the grip
+/// held) by [`noise_floor`]; seed 000's trials end on the grip.
+const SETTLED_TAIL: Real = 0.2;
+/// Fewer settled samples than this give no noise floor.
+const MIN_SETTLED_SAMPLES: usize = 10;
+
+/// The cost of the measurement noise alone, Σⱼ N sⱼ² [rad²]: sⱼ² the
+/// variance of joint j's last [`SETTLED_TAIL`] of samples about their
+/// least-squares line (N samples per joint); None for fewer than
+/// [`MIN_SETTLED_SAMPLES`] settled samples. A movement that has not
+/// settled by then inflates it (the search then stops earlier).
+fn noise_floor(measured: &Measured) -> Option<Real> {
+    let n = measured.times.len();
+    let k = (SETTLED_TAIL * n as Real) as usize;
+    if k < MIN_SETTLED_SAMPLES {
+        return None;
+    }
+    let t = &measured.times[n - k..];
+    let t_mean = t.iter().sum::<Real>() / k as Real;
+    let stt: Real = t.iter().map(|x| (x - t_mean).powi(2)).sum();
+    let mut floor = 0.0;
+    for a in &measured.angles {
+        let y = &a[n - k..];
+        let y_mean = y.iter().sum::<Real>() / k as Real;
+        let sty: Real = t
+            .iter()
+            .zip(y)
+            .map(|(t, y)| (t - t_mean) * (y - y_mean))
+            .sum();
+        let slope = sty / stt;
+        let ss: Real = t
+            .iter()
+            .zip(y)
+            .map(|(t, y)| (y - y_mean - slope * (t - t_mean)).powi(2))
+            .sum();
+        floor += n as Real * ss / (k - 2) as Real;
+    }
+    (floor.is_finite() && floor > 0.0).then_some(floor)
+}
 
 /// Settings of [`least_squares`].
 #[derive(Clone, Debug, PartialEq)]
@@ -641,6 +703,13 @@ pub struct LsqOptions {
     /// the same solutions with either, forward in 114-174 simulations per
     /// digit against 242-248).
     pub central_differences: bool,
+    /// The differences simulated on the steps of the nominal simulation
+    /// (digitus-sim's `integrate_explicit_replayed`, without error
+    /// control): smooth in the parameters, so the Jacobian loses the
+    /// integration's step-size noise. Default true: on the synthetic
+    /// cohort's trials it found lower minima (docs/identification.md).
+    /// Without effect for the whole-skeleton method (implicit).
+    pub replayed_differences: bool,
     /// Largest number of Jacobians.
     pub max_iterations: usize,
     /// Bounds on every parameter as factors of the start: [start/f, start·f].
@@ -656,6 +725,7 @@ impl Default for LsqOptions {
             step: 1e-3,
             fit_tolerances: Some((1e-6, 1e-8)),
             central_differences: false,
+            replayed_differences: true,
             max_iterations: 50,
             bound_factor: 100.0,
             undetermined_relative_error: 1.0,
@@ -671,9 +741,14 @@ impl Default for LsqOptions {
 ///   (a digit on its held metacarpal; one chain for the whole skeleton
 ///   with passive forces or `PdMethod::WholeSkeleton`), each fitted alone:
 ///   its residuals depend on its own parameters only.
-/// * Start: of `start` (e.g. [`descriptor_estimate`] or the paper's
-///   search) and the [`torque_estimate`]s with and without low-pass, the
-///   one of lowest cost.
+/// * Starts: `start` (e.g. [`descriptor_estimate`] or the paper's
+///   search), then the [`torque_estimate`]s without and with low-pass; a
+///   fit from each, the one of lowest cost kept, the later starts skipped
+///   once a fit's cost is within 8 times the noise floor (the variance of
+///   the settled last fifth of each joint's samples: at the truth's minimum
+///   then, no other start does better).
+/// * Jacobian: forward differences in the variables, each simulated on the
+///   steps of the nominal simulation ([`LsqOptions::replayed_differences`]).
 /// * Variables per joint: log Kᵖ, log Kᵈ and log(Mᵐᵃˣ/(Kᵖ|θᶠ − θ⁰|)),
 ///   within a factor f of `start` and the last below log 1.1: above the
 ///   initial PD torque the bound never binds in a flexion from rest, a
@@ -778,15 +853,11 @@ fn fit_chain(
         pd,
         step: options.step,
         central: options.central_differences,
+        replay: options.replayed_differences,
         relative_bound: false,
         simulations: std::cell::Cell::new(0),
         last: std::cell::RefCell::new(None),
     };
-    // the given start and the torque regressions (unfiltered, filtered)
-    let mut candidates = vec![start.to_vec()];
-    for filter in [false, true] {
-        candidates.push(torque_regression(model, measured, base, pd, filter)?);
-    }
     // the fit's variables: the bound relative to the initial PD torque
     // Kᵖ|θᶠ − θ⁰|, the largest the controller asks for in a flexion, and
     // kept below 1.1 times it: above it the bound never binds and its
@@ -808,16 +879,23 @@ fn fit_chain(
         step_tolerance: 1e-10,
         cost_tolerance: 1e-14,
     };
-    // a fit from each start (the given one and the torque regressions,
-    // within the bounds), the one of lowest cost kept: the fit is local,
-    // and from the start of lowest cost alone the full synthetic cohort
-    // (docs/identification.md) ended in local minima up to 32° RMSE per
-    // joint (median 0.94°); from all three, largest 3.8° (median 0.43°)
+    // a fit from each start (the given one, then the torque regressions
+    // unfiltered and filtered, within the bounds), the one of lowest cost
+    // kept: the fit is local, and from the start of lowest cost alone the
+    // full synthetic cohort (docs/identification.md) ended in local minima
+    // up to 32° RMSE per joint (median 0.94°); from all three, largest 3.8°
+    // (median 0.43°). A fit within ACCEPT_FLOOR_FACTOR of the noise floor
+    // ends the search: it is at the truth's minimum, no start does better.
+    let accept = noise_floor(measured).map(|f| ACCEPT_FLOOR_FACTOR * f);
     let mut fit: Option<digitus_fit::Fit> = None;
     let mut failure = None;
-    for candidate in &candidates {
+    for filter in [None, Some(false), Some(true)] {
+        let candidate = match filter {
+            None => start.to_vec(),
+            Some(filter) => torque_regression(model, measured, base, pd, filter)?,
+        };
         let x: Vec<Real> = problem
-            .variables(candidate)
+            .variables(&candidate)
             .iter()
             .zip(lower.iter().zip(&upper))
             .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
@@ -838,6 +916,11 @@ fn fit_chain(
                 }
             }
             Err(e) => failure = Some(e),
+        }
+        if let (Some(f), Some(a)) = (&fit, accept)
+            && f.sum_of_squares <= a
+        {
+            break;
         }
     }
     let fit = fit.ok_or_else(|| {
@@ -894,6 +977,51 @@ fn fit_chain(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A settled tail of a line plus ±σ alternating (k even samples): the
+    /// least-squares line takes the slope −6σ/(k² − 1) per sample out of
+    /// it, leaving Σe² = σ²(k − 3k/(k² − 1)).
+    #[test]
+    fn the_noise_floor_of_an_alternating_tail_has_its_closed_form() {
+        let n = 100;
+        let k = (SETTLED_TAIL * n as Real) as usize;
+        let times: Vec<Real> = (0..n).map(|i| 0.01 * i as Real).collect();
+        let sigma = [0.01, 0.003];
+        let angles: Vec<Vec<Real>> = sigma
+            .iter()
+            .map(|s| {
+                (0..n)
+                    .map(|i| {
+                        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+                        0.3 + 0.2 * times[i] + s * sign
+                    })
+                    .collect()
+            })
+            .collect();
+        let measured = Measured {
+            times,
+            names: vec!["a".into(), "b".into()],
+            angles,
+            terminal: None,
+        };
+        let kf = k as Real;
+        let expected: Real = sigma
+            .iter()
+            .map(|s| n as Real * s * s * (kf - 3.0 * kf / (kf * kf - 1.0)) / (kf - 2.0))
+            .sum();
+        let floor = noise_floor(&measured).unwrap_or_else(|| panic!("no floor"));
+        assert!(
+            (floor - expected).abs() < 1e-12 * expected,
+            "{floor} vs {expected}"
+        );
+        // too short a tail: no floor
+        let short = Measured {
+            times: measured.times[..40].to_vec(),
+            angles: measured.angles.iter().map(|a| a[..40].to_vec()).collect(),
+            ..measured
+        };
+        assert_eq!(noise_floor(&short), None);
+    }
 
     #[test]
     fn the_critically_damped_levels_solve_their_equation() {

@@ -39,7 +39,10 @@ use crate::chain::chains;
 use digitus_body::{CoordinateIndex, DynamicsWorkspace, MAX_LINKS, SerialChain, Skeleton};
 use digitus_math::{Real, Vec3};
 use digitus_model::CompiledModel;
-use digitus_sim::{OdeOptions, OdeSystem, Solution, integrate, integrate_explicit};
+use digitus_sim::{
+    OdeOptions, OdeSystem, Solution, integrate, integrate_explicit_recorded,
+    integrate_explicit_replayed,
+};
 use std::cell::RefCell;
 
 /// One controlled joint: its coordinate, gains, torque bound and postures.
@@ -229,8 +232,15 @@ impl OdeSystem for Plant<'_> {
 }
 
 impl Plant<'_> {
-    /// Integrate from the controls' initial angles at rest.
-    fn run(&self, times: &[Real], options: &PdOptions) -> Result<Solution, ControlError> {
+    /// Integrate from the controls' initial angles at rest; with `replay`,
+    /// on those steps (explicit method only); the steps taken come back
+    /// (empty for the implicit method).
+    fn run(
+        &self,
+        times: &[Real],
+        options: &PdOptions,
+        replay: Option<&[Real]>,
+    ) -> Result<(Solution, Vec<Real>), ControlError> {
         let n = self.joints.len();
         let mut y0 = vec![0.0; 2 * n];
         for (y, j) in y0.iter_mut().zip(&self.joints) {
@@ -238,9 +248,15 @@ impl Plant<'_> {
         }
         let ode =
             OdeOptions::with_tolerances(options.relative_tolerance, options.absolute_tolerance);
-        match options.method {
-            PdMethod::Chains => integrate_explicit(self, &y0, times, &ode),
-            PdMethod::WholeSkeleton => integrate(self, &y0, times, &ode, None),
+        match (options.method, replay) {
+            (PdMethod::Chains, None) => integrate_explicit_recorded(self, &y0, times, &ode),
+            (PdMethod::Chains, Some(steps)) => {
+                integrate_explicit_replayed(self, &y0, times, &ode, steps)
+                    .map(|s| (s, steps.to_vec()))
+            }
+            (PdMethod::WholeSkeleton, _) => {
+                integrate(self, &y0, times, &ode, None).map(|s| (s, Vec::new()))
+            }
         }
         .map_err(|e| ControlError::Simulation(e.to_string()))
     }
@@ -262,6 +278,25 @@ pub fn simulate(
     base: Option<&[Real]>,
     options: &PdOptions,
 ) -> Result<Grasp, ControlError> {
+    simulate_on(model, joints, times, base, options, None).map(|(g, _)| g)
+}
+
+/// The accepted step sizes [s] of each independent chain's integration.
+pub(crate) type Schedule = Vec<Vec<Real>>;
+
+/// [`simulate`], also returning its step sizes; with `replay` (the
+/// schedule of an earlier run with the same joints and times), on those
+/// steps without error control: the simulated angles are then a smooth
+/// function of the gains, for finite differences (digitus-sim's
+/// `integrate_explicit_replayed`).
+pub(crate) fn simulate_on(
+    model: &CompiledModel,
+    joints: &[JointControl],
+    times: &[Real],
+    base: Option<&[Real]>,
+    options: &PdOptions,
+    replay: Option<&Schedule>,
+) -> Result<(Grasp, Schedule), ControlError> {
     let sk = &model.skeleton;
     if joints.is_empty() {
         return Err(ControlError::Input("no joint to control".into()));
@@ -367,8 +402,15 @@ pub fn simulate(
             (vec![(plant, (0..n).collect())], &whole_options)
         }
     };
-    for (plant, members) in &plants {
-        let solution = plant.run(times, options)?;
+    if replay.is_some_and(|r| r.len() != plants.len()) {
+        return Err(ControlError::Simulation(
+            "the replayed schedule is of another split into chains".into(),
+        ));
+    }
+    let mut schedule = Vec::with_capacity(plants.len());
+    for (k, (plant, members)) in plants.iter().enumerate() {
+        let (solution, steps) = plant.run(times, options, replay.map(|r| &r[k][..]))?;
+        schedule.push(steps);
         grasp.evaluations += solution.stats.derivative_evaluations;
         let m = members.len();
         for y in &solution.states {
@@ -379,7 +421,7 @@ pub fn simulate(
             }
         }
     }
-    Ok(grasp)
+    Ok((grasp, schedule))
 }
 
 #[cfg(test)]

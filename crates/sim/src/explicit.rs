@@ -125,6 +125,50 @@ pub fn integrate_explicit(
     times: &[Real],
     options: &OdeOptions,
 ) -> Result<Solution, OdeError> {
+    dormand_prince(system, y0, times, options, None).map(|(s, _)| s)
+}
+
+/// [`integrate_explicit`], also returning the accepted step sizes [s] in
+/// order, for [`integrate_explicit_replayed`].
+pub fn integrate_explicit_recorded(
+    system: &dyn OdeSystem,
+    y0: &[Real],
+    times: &[Real],
+    options: &OdeOptions,
+) -> Result<(Solution, Vec<Real>), OdeError> {
+    dormand_prince(system, y0, times, options, None)
+}
+
+/// Dormand-Prince 5(4) on the given step sizes `steps` (those an
+/// [`integrate_explicit_recorded`] run accepted), every step taken without
+/// the error test: the discrete solution is then a smooth function of the
+/// system's parameters, so finite differences of it against the recorded
+/// run are as accurate as their own truncation allows ("internal numerical
+/// differentiation", Bock 1981; the adaptive run's step-size changes would
+/// otherwise add noise of the order of the tolerance divided by the
+/// difference step). `options` is checked as for [`integrate_explicit`].
+///
+/// # Errors
+/// As [`integrate_explicit`]; [`OdeError::InvalidInput`] when the steps do
+/// not reach the last output time.
+pub fn integrate_explicit_replayed(
+    system: &dyn OdeSystem,
+    y0: &[Real],
+    times: &[Real],
+    options: &OdeOptions,
+    steps: &[Real],
+) -> Result<Solution, OdeError> {
+    dormand_prince(system, y0, times, options, Some(steps)).map(|(s, _)| s)
+}
+
+/// The integrator: steps chosen by the error control, or replayed.
+fn dormand_prince(
+    system: &dyn OdeSystem,
+    y0: &[Real],
+    times: &[Real],
+    options: &OdeOptions,
+    replay: Option<&[Real]>,
+) -> Result<(Solution, Vec<Real>), OdeError> {
     let n = system.dimension();
     let atol = crate::ode::validate(n, y0, times, options)?;
     let rtol = options.relative_tolerance;
@@ -155,12 +199,16 @@ pub fn integrate_explicit(
         w
     };
     let mut y = DVector::from_column_slice(y0);
+    let mut accepted = Vec::new();
     if times.len() == 1 {
-        return Ok(Solution {
-            times: times.to_vec(),
-            states,
-            stats,
-        });
+        return Ok((
+            Solution {
+                times: times.to_vec(),
+                states,
+                stats,
+            },
+            accepted,
+        ));
     }
     let mut f = eval(t, &y, &mut stats)?;
     if let Some(i) = f.iter().position(|v| !v.is_finite()) {
@@ -169,9 +217,10 @@ pub fn integrate_explicit(
             what: format!("initial derivative (component {i})"),
         });
     }
-    let mut h = match options.initial_step {
-        Some(h) => h,
-        None => {
+    let mut h = match (replay, options.initial_step) {
+        (Some(_), _) => 0.0,
+        (None, Some(h)) => h,
+        (None, None) => {
             let w = weights(&y, &y);
             starting_step(t, &y, &f, &w, t_end - t, ERROR_ORDER, |t, y| {
                 eval(t, y, &mut stats)
@@ -191,7 +240,15 @@ pub fn integrate_explicit(
     let mut w = DVector::zeros(n);
     while t < t_end {
         attempts += 1;
-        h = attempt_step(t, h, t_end, attempts, options)?;
+        h = match replay {
+            Some(steps) => *steps.get(accepted.len()).ok_or_else(|| {
+                OdeError::InvalidInput(format!(
+                    "the {} replayed steps end at t = {t} s, before {t_end} s",
+                    steps.len()
+                ))
+            })?,
+            None => attempt_step(t, h, t_end, attempts, options)?,
+        };
         k[0].copy_from(&f);
         for i in 1..STAGES {
             yi.copy_from(&y);
@@ -212,7 +269,15 @@ pub fn integrate_explicit(
         }
         weights_into(&y, &y_new, &mut w);
         let error = crate::ode::rms(&e, &w);
-        if error <= 1.0 && y_new.iter().all(|v| v.is_finite()) {
+        let finite = y_new.iter().all(|v| v.is_finite());
+        if replay.is_some() && !finite {
+            return Err(OdeError::NonFinite {
+                t,
+                what: "the replayed step's state".into(),
+            });
+        }
+        if (error <= 1.0 || replay.is_some()) && finite {
+            accepted.push(h);
             let f_new = &k[STAGES - 1];
             let step = Step::new(t, h, t_end, [&y, &f, &y_new, f_new]);
             step.output(times, &mut next_output, &mut states);
@@ -235,9 +300,12 @@ pub fn integrate_explicit(
             rejected_last = true;
         }
     }
-    Ok(Solution {
-        times: times.to_vec(),
-        states,
-        stats,
-    })
+    Ok((
+        Solution {
+            times: times.to_vec(),
+            states,
+            stats,
+        },
+        accepted,
+    ))
 }

@@ -20,5 +20,5 @@ pub mod run;
 pub mod system;
 pub mod trajectory;
 
-pub use explicit::integrate_explicit;
+pub use explicit::{integrate_explicit, integrate_explicit_recorded, integrate_explicit_replayed};
 pub use ode::{AbsoluteTolerance, OdeError, OdeOptions, OdeSystem, Solution, Stats, integrate};

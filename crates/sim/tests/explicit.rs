@@ -3,7 +3,10 @@
 
 use digitus_math::Real;
 use digitus_sim::explicit::coefficients::{A, B, B_HAT, C, STAGES};
-use digitus_sim::{OdeError, OdeOptions, OdeSystem, integrate_explicit};
+use digitus_sim::{
+    OdeError, OdeOptions, OdeSystem, integrate_explicit, integrate_explicit_recorded,
+    integrate_explicit_replayed,
+};
 
 fn dot(a: &[Real], b: &[Real]) -> Real {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
@@ -168,5 +171,56 @@ fn errors_are_reported_not_panics() {
     let e = integrate_explicit(&Failing, &[Real::NAN], &[0.0, 1.0], &o);
     assert!(matches!(e, Err(OdeError::InvalidInput(_))), "{e:?}");
     let e = integrate_explicit(&Failing, &[0.0], &[1.0, 0.0], &o);
+    assert!(matches!(e, Err(OdeError::InvalidInput(_))), "{e:?}");
+}
+
+/// ∂y/∂ω of y = cos ωt by central differences, δω = 1e-4 ω: on the
+/// recorded steps replayed both differences are smooth (error: the
+/// truncation's δω²/6 ∂³y/∂ω³ ≈ 1e-6 and the method's own); two adaptive
+/// runs choose their own steps, and the difference inherits the change of
+/// their errors, up to ~rtol/δω.
+#[test]
+fn differences_on_replayed_steps_follow_the_closed_form_derivative() {
+    let (omega, rtol) = (10.0, 1e-7);
+    let times: Vec<Real> = (0..=100).map(|k| k as Real * 0.02).collect();
+    let options = OdeOptions::with_tolerances(rtol, rtol);
+    let y0 = [1.0, 0.0];
+    let (nominal, steps) =
+        integrate_explicit_recorded(&Oscillator { omega }, &y0, &times, &options).unwrap();
+    let plain = integrate_explicit(&Oscillator { omega }, &y0, &times, &options).unwrap();
+    assert_eq!(plain, nominal);
+    assert_eq!(steps.len(), nominal.stats.steps);
+    // replaying the steps at the same ω gives the same solution
+    let same =
+        integrate_explicit_replayed(&Oscillator { omega }, &y0, &times, &options, &steps).unwrap();
+    assert_eq!(same.states, nominal.states);
+    let d = 1e-4 * omega;
+    let run = |w: Real, replay: bool| {
+        let sys = Oscillator { omega: w };
+        if replay {
+            integrate_explicit_replayed(&sys, &y0, &times, &options, &steps).unwrap()
+        } else {
+            integrate_explicit(&sys, &y0, &times, &options).unwrap()
+        }
+    };
+    let error = |replay: bool| {
+        let (plus, minus) = (run(omega + d, replay), run(omega - d, replay));
+        times
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let fd = (plus.states[k][0] - minus.states[k][0]) / (2.0 * d);
+                (fd - (-t * (omega * t).sin())).abs()
+            })
+            .fold(0.0, Real::max)
+    };
+    let (e_replayed, e_adaptive) = (error(true), error(false));
+    assert!(e_replayed < 1e-5, "replayed: {e_replayed:e}");
+    assert!(
+        e_adaptive > 5.0 * e_replayed,
+        "adaptive: {e_adaptive:e}, replayed {e_replayed:e}"
+    );
+    // too few steps are an error
+    let e = integrate_explicit_replayed(&Oscillator { omega }, &y0, &times, &options, &steps[..3]);
     assert!(matches!(e, Err(OdeError::InvalidInput(_))), "{e:?}");
 }
