@@ -5,6 +5,11 @@
 //! Baseline in the same process: the mass matrix built column by column
 //! from n inverse-dynamics calls (the unit-acceleration method), which CRBA
 //! replaces.
+//!
+//! One digit (MCP, PIP, DIP flexion of the index, every other coordinate
+//! held): the accelerations by its `SerialChain` (the PD grasp's
+//! right-hand side, issue 10) against the tree's allocation-free
+//! `forward_dynamics_into` with the other coordinates prescribed.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use digitus_model::hand;
@@ -51,6 +56,58 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("hand/forward_dynamics", |b| {
         b.iter(|| s.forward_dynamics(black_box(&q), black_box(&qdot), black_box(&tau), &g))
+    });
+
+    let digit: Vec<_> = ["mcp2_flex", "pip2_flex", "dip2_flex"]
+        .iter()
+        .map(|c| s.coordinate(c).unwrap_or_else(|| panic!("{c}")))
+        .collect();
+    let held: Vec<_> = (0..n)
+        .map(digitus_body::CoordinateIndex)
+        .filter(|c| !s.is_coupled(*c) && !digit.contains(c))
+        .map(|c| (c, 0.0))
+        .collect();
+    let mut u = vec![0.0; n];
+    let (mut qd, mut ud, mut td) = ([0.0; 3], [0.0; 3], [0.0; 3]);
+    for (k, c) in digit.iter().enumerate() {
+        u[c.index()] = qdot[c.index()];
+        (qd[k], ud[k], td[k]) = (q[c.index()], qdot[c.index()], tau[c.index()]);
+    }
+    let chain = s
+        .serial_chain(&q, &digit)
+        .unwrap_or_else(|| panic!("the index is a chain"));
+    let mut work = digitus_body::DynamicsWorkspace::default();
+    let mut out = [0.0; 3];
+    // the two agree (crates/body/src/serial.rs tests the chain in general)
+    chain
+        .forward_dynamics(&qd, &ud, &td, &g, &mut out)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let tree = s
+        .forward_dynamics_into(&q, &u, &tau, &g, &held, &mut work)
+        .unwrap_or_else(|e| panic!("{e}"));
+    for (k, c) in digit.iter().enumerate() {
+        let e = tree[c.index()];
+        assert!(
+            (out[k] - e).abs() < 1e-9 * e.abs().max(1.0),
+            "{} vs {e}",
+            out[k]
+        );
+    }
+    c.bench_function("digit/serial_chain", |b| {
+        b.iter(|| {
+            chain
+                .forward_dynamics(black_box(&qd), black_box(&ud), &td, &g, &mut out)
+                .unwrap_or_else(|e| panic!("{e}"));
+            black_box(out)
+        })
+    });
+    c.bench_function("digit/tree_held_baseline", |b| {
+        b.iter(|| {
+            black_box(
+                s.forward_dynamics_into(black_box(&q), black_box(&u), &tau, &g, &held, &mut work)
+                    .unwrap_or_else(|e| panic!("{e}"))[0],
+            )
+        })
     });
 }
 
