@@ -640,7 +640,7 @@ const MIN_SETTLED_SAMPLES: usize = 10;
 /// The cost of the measurement noise alone, Σⱼ N sⱼ² [rad²]: sⱼ² the
 /// variance of joint j's last [`SETTLED_TAIL`] of samples about their
 /// least-squares line (N samples per joint); None for fewer than
-/// [`MIN_SETTLED_SAMPLES`] settled samples. A movement that has not
+/// [`MIN_SETTLED_SAMPLES`] settled samples (0 for noise-free data). A movement that has not
 /// settled by then inflates it (the search then stops earlier).
 fn noise_floor(measured: &Measured) -> Option<Real> {
     let n = measured.times.len();
@@ -668,7 +668,7 @@ fn noise_floor(measured: &Measured) -> Option<Real> {
             .sum();
         floor += n as Real * ss / (k - 2) as Real;
     }
-    (floor.is_finite() && floor > 0.0).then_some(floor)
+    floor.is_finite().then_some(floor)
 }
 
 /// Settings of [`least_squares`].
@@ -886,7 +886,10 @@ fn fit_chain(
     // up to 32° RMSE per joint (median 0.94°); from all three, largest 3.8°
     // (median 0.43°). A fit within ACCEPT_FLOOR_FACTOR of the noise floor
     // ends the search: it is at the truth's minimum, no start does better.
-    let accept = noise_floor(measured).map(|f| ACCEPT_FLOOR_FACTOR * f);
+    // (noise-free data: the floor is the fit's own integration error,
+    // rtol per radian at every residual)
+    let integration = problem.n_residuals() as Real * pd.relative_tolerance.powi(2);
+    let accept = noise_floor(measured).map(|f| ACCEPT_FLOOR_FACTOR * f.max(integration));
     let mut fit: Option<digitus_fit::Fit> = None;
     let mut failure = None;
     for filter in [None, Some(false), Some(true)] {
