@@ -605,3 +605,59 @@ fn default_hand_passive_joints_are_the_tsakonas_2023_means() {
         }
     }
 }
+
+/// Seed 000's grasp cohort on ANSUR II hands (issue 10), a subset: 3
+/// subjects × 2 trials, digits 2 and 3 (the full design is `digitus study
+/// identification --subjects 28 --digits 2,3,4,5`, docs/identification.md).
+/// The least-squares fit reaches the noise floor (the RMSE of the truth's
+/// own gains, θ⁰ and θᶠ from the first and last samples as every fit takes
+/// them) on most joints, its median joint within 10 % of it; the paper's
+/// search stays well above it.
+#[test]
+fn the_grasp_cohort_is_identified_to_its_noise_floor() {
+    use digitus_cli::args::MethodArg;
+    use digitus_cli::identify::{cohort_args, study};
+    let data = shared().join("data/ansur-ii/ANSUR_II_hand_subset.csv");
+    let args = cohort_args((3, 2), &[2, 3], 1.5, Some(&data), 1);
+    let report = study(
+        &hand::default_hand(),
+        &args,
+        &[MethodArg::Lsq, MethodArg::Paper],
+        50,
+    )
+    .unwrap_or_else(|e| panic!("{e:#}"));
+    let methods = report.json["methods"]
+        .as_array()
+        .unwrap_or_else(|| panic!("{}", report.json));
+    let get = |name: &str| {
+        methods
+            .iter()
+            .find(|m| m["method"] == name)
+            .unwrap_or_else(|| panic!("{name}"))
+    };
+    let (lsq, paper) = (get("lsq"), get("paper"));
+    let median = |m: &serde_json::Value, k: &str| m[k]["median"].as_f64().unwrap_or(f64::NAN);
+    let joints = 3 * 2 * 2 * 3;
+    assert!(
+        median(lsq, "rmse_over_floor") < 1.1,
+        "lsq over the floor: {}",
+        lsq["rmse_over_floor"]
+    );
+    let at_floor = lsq["joints_at_floor"].as_u64().unwrap_or(0);
+    assert!(
+        at_floor * 3 >= 2 * joints,
+        "{at_floor} of {joints} at the floor"
+    );
+    assert!(
+        median(paper, "rmse_over_floor") > 2.0,
+        "paper over the floor: {}",
+        paper["rmse_over_floor"]
+    );
+    // the fit's gains near the truth: median relative errors below 25 %
+    for p in ["kp", "kd", "m_max"] {
+        let e = lsq["relative_error_abs"][p]["median"]
+            .as_f64()
+            .unwrap_or(f64::NAN);
+        assert!(e < 0.25, "{p}: {e}");
+    }
+}

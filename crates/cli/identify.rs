@@ -1103,6 +1103,30 @@ pub fn study(
         .iter()
         .map(|t| truth_result(&compiled[t.subject - 1], t))
         .collect::<Result<_>>()?;
+    // the noise floor per joint: the truth's gains with θ⁰ and θᶠ from the
+    // first and last samples (as every fit takes them), against the data
+    let floors: Vec<Vec<f64>> = trials
+        .par_iter()
+        .map(|t| {
+            let c = &compiled[t.subject - 1];
+            let controls: Vec<_> = t
+                .truth
+                .iter()
+                .zip(&t.measured)
+                .map(|(j, a)| digitus_control::JointControl {
+                    initial: a[0],
+                    terminal: a[a.len() - 1],
+                    ..j.clone()
+                })
+                .collect();
+            let g = digitus_control::simulate(c, &controls, &t.times, None, &PdOptions::default())?;
+            g.angles
+                .iter()
+                .zip(&t.measured)
+                .map(|(s, m)| digitus_control::descriptors::rmse(s, m))
+                .collect()
+        })
+        .collect::<Result<_, digitus_control::ControlError>>()?;
     let jobs: Vec<(usize, MethodArg)> = (0..trials.len())
         .flat_map(|k| methods.iter().map(move |m| (k, *m)))
         .collect();
@@ -1149,6 +1173,20 @@ pub fn study(
         a.digits,
         trials[0].names.len(),
         data.display()
+    );
+    let _ = writeln!(
+        text,
+        "noise floor (the truth's gains, θ0 and θf from the first and last samples): RMSE per joint {} deg",
+        fmt_summary(
+            &summary(
+                &floors
+                    .iter()
+                    .flatten()
+                    .map(|x| x.to_degrees())
+                    .collect::<Vec<_>>()
+            ),
+            2
+        )
     );
     let mut per_method = Vec::new();
     for &m in methods {
@@ -1212,6 +1250,12 @@ pub fn study(
         });
         let wall: Vec<f64> = rows.iter().map(|r| r.3).collect();
         let rm = summary(&rmse);
+        // each joint's RMSE over the floor's
+        let over_floor: Vec<f64> = rows
+            .iter()
+            .flat_map(|r| r.2.rmse.iter().zip(&floors[r.0]).map(|(e, f)| e / f))
+            .collect();
+        let at_floor = over_floor.iter().filter(|x| **x <= AT_FLOOR).count();
         let _ = writeln!(
             text,
             "{}: RMSE per joint {} deg; |relative error| median Kp {}, Kd {}, Mmax {}; {:.1} s per trial (median)",
@@ -1221,6 +1265,13 @@ pub fn study(
             fmt_median(&rel_json["kd"]),
             fmt_median(&rel_json["m_max"]),
             summary(&wall)["median"].as_f64().unwrap_or(f64::NAN)
+        );
+        let _ = writeln!(
+            text,
+            "  over the noise floor (the truth's RMSE): ratio {}; {} of {} joints within {AT_FLOOR}x",
+            fmt_summary(&summary(&over_floor), 2),
+            at_floor,
+            over_floor.len()
         );
         for r in &ratios {
             let _ = writeln!(
@@ -1257,6 +1308,8 @@ pub fn study(
             "rmse_deg": rm,
             "relative_error_abs": rel_json,
             "wall_time_s": summary(&wall),
+            "rmse_over_floor": summary(&over_floor),
+            "joints_at_floor": at_floor,
             "variability_ratios": ratios,
             "r_kp_peak_velocity_squared": {"recovered": r_kp(&corr_found), "true": r_kp(&corr_true)},
             "undetermined": rows.iter().flat_map(|r| r.2.undetermined.clone()).collect::<Vec<_>>(),
@@ -1272,6 +1325,7 @@ pub fn study(
             "digits": a.digits,
             "seed": a.seed,
             "hand_data": data,
+            "noise_floor_rmse_deg": summary(&floors.iter().flatten().map(|x| x.to_degrees()).collect::<Vec<_>>()),
             "methods": per_method,
             "seed000": {"rmse_deg": [2.70, 3.62], "rmse_grand_mean_deg": 3.25, "r_kp_peak_velocity_squared": [0.784, 0.956]},
             "wall_time_s": wall,
@@ -1279,6 +1333,10 @@ pub fn study(
         messages: Vec::new(),
     })
 }
+
+/// A joint whose RMSE is at most this many times the truth's is at the
+/// noise floor in the study's report (digitus choice: within 10 %).
+const AT_FLOOR: f64 = 1.1;
 
 fn fmt_summary(s: &Value, digits: usize) -> String {
     let g = |k: &str| s[k].as_f64().unwrap_or(f64::NAN);
