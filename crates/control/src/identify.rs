@@ -692,7 +692,7 @@ pub struct LsqOptions {
     /// 4e-6 relative (noise-free), on a noisy digit to a small fraction of
     /// their standard errors (test
     /// `the_fit_at_its_looser_tolerance_finds_the_tight_fit_parameters`),
-    /// in 0.41 s against 0.94 s.
+    /// in about half the time (bench `identify_12_joints`).
     pub fit_tolerances: Option<(Real, Real)>,
     /// Central differences (2 simulations per parameter) instead of the
     /// default forward ones (1). The trajectory's error control makes it
