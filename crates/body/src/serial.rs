@@ -194,35 +194,35 @@ impl SerialChain {
         self.links.is_empty()
     }
 
-    /// q̈ [rad/s²] of the free coordinates, in the order they were given, at
-    /// their angles `q` [rad], speeds `qdot` [rad/s] and generalised forces
-    /// `tau` [N m], gravity `gravity_g` [m/s²] in the root frame.
+    /// The mass matrix M(q) [kg m²] of the free coordinates, in the order
+    /// they were given (`out[i][j]`, i, j < [`SerialChain::len`]), at
+    /// their angles `q` [rad].
     ///
     /// # Errors
-    /// [`BodyError::Dimension`] for inputs of the wrong length,
-    /// [`BodyError::SingularMassMatrix`] if a hinge moves no mass,
-    /// [`BodyError::NonFinite`] for a non-finite result.
-    pub fn forward_dynamics(
+    /// [`BodyError::Dimension`] for a `q` of the wrong length.
+    pub fn mass_matrix(&self, q: &[Real]) -> Result<[[Real; MAX_LINKS]; MAX_LINKS], BodyError> {
+        let n = self.links.len();
+        if q.len() != n {
+            return Err(BodyError::Dimension {
+                what: "q",
+                got: q.len(),
+                expected: n,
+            });
+        }
+        let zero = [0.0; MAX_LINKS];
+        let (_, mm) = self.bias_and_mass(q, &zero[..n], &Vec3::zeros());
+        Ok(self.in_given_order(&mm))
+    }
+
+    /// The bias forces b (RNEA with q̈ = 0, the base accelerating at −g)
+    /// and the lower triangle of M, both in link order.
+    fn bias_and_mass(
         &self,
         q: &[Real],
         qdot: &[Real],
-        tau: &[Real],
         gravity_g: &Vec3,
-        qddot: &mut [Real],
-    ) -> Result<(), BodyError> {
+    ) -> ([Real; MAX_LINKS], [[Real; MAX_LINKS]; MAX_LINKS]) {
         let n = self.links.len();
-        for (what, v) in [("q", q.len()), ("qdot", qdot.len()), ("tau", tau.len())]
-            .into_iter()
-            .chain([("qddot", qddot.len())])
-        {
-            if v != n {
-                return Err(BodyError::Dimension {
-                    what,
-                    got: v,
-                    expected: n,
-                });
-            }
-        }
         let zero = Vec3::zeros();
         // per link, world axes: hinge axis sₖzₖ, origin, centre of mass,
         // inertia, and the RNEA's force and moment (q̈ = 0)
@@ -286,6 +286,59 @@ impl SerialChain {
                 }
             }
         }
+        (bias, mm)
+    }
+
+    /// q̈ [rad/s²] of the free coordinates, in the order they were given, at
+    /// their angles `q` [rad], speeds `qdot` [rad/s] and generalised forces
+    /// `tau` [N m], gravity `gravity_g` [m/s²] in the root frame.
+    ///
+    /// # Errors
+    /// As [`SerialChain::forward_dynamics_and_mass`].
+    pub fn forward_dynamics(
+        &self,
+        q: &[Real],
+        qdot: &[Real],
+        tau: &[Real],
+        gravity_g: &Vec3,
+        qddot: &mut [Real],
+    ) -> Result<(), BodyError> {
+        self.forward_dynamics_and_mass(q, qdot, tau, gravity_g, qddot)
+            .map(|_| ())
+    }
+
+    /// q̈ [rad/s²] of the free coordinates, in the order they were given, at
+    /// their angles `q` [rad], speeds `qdot` [rad/s] and generalised forces
+    /// `tau` [N m], gravity `gravity_g` [m/s²] in the root frame, and the
+    /// mass matrix M(q) there as [`SerialChain::mass_matrix`] gives it.
+    ///
+    /// # Errors
+    /// [`BodyError::Dimension`] for inputs of the wrong length,
+    /// [`BodyError::SingularMassMatrix`] if a hinge moves no mass,
+    /// [`BodyError::NonFinite`] for a non-finite result.
+    pub fn forward_dynamics_and_mass(
+        &self,
+        q: &[Real],
+        qdot: &[Real],
+        tau: &[Real],
+        gravity_g: &Vec3,
+        qddot: &mut [Real],
+    ) -> Result<[[Real; MAX_LINKS]; MAX_LINKS], BodyError> {
+        let n = self.links.len();
+        for (what, v) in [("q", q.len()), ("qdot", qdot.len()), ("tau", tau.len())]
+            .into_iter()
+            .chain([("qddot", qddot.len())])
+        {
+            if v != n {
+                return Err(BodyError::Dimension {
+                    what,
+                    got: v,
+                    expected: n,
+                });
+            }
+        }
+        let (bias, mut mm) = self.bias_and_mass(q, qdot, gravity_g);
+        let mass = self.in_given_order(&mm);
         // Cholesky M = L Lᵀ in place, then the two triangular solves
         let mut x = [0.0; MAX_LINKS];
         for (k, l) in self.links.iter().enumerate() {
@@ -331,7 +384,22 @@ impl SerialChain {
             }
             qddot[l.coordinate] = x[k];
         }
-        Ok(())
+        Ok(mass)
+    }
+
+    /// The full matrix in the free coordinates' order from its lower
+    /// triangle in link order.
+    fn in_given_order(
+        &self,
+        lower: &[[Real; MAX_LINKS]; MAX_LINKS],
+    ) -> [[Real; MAX_LINKS]; MAX_LINKS] {
+        let mut out = [[0.0; MAX_LINKS]; MAX_LINKS];
+        for (i, a) in self.links.iter().enumerate() {
+            for (j, b) in self.links.iter().enumerate() {
+                out[a.coordinate][b.coordinate] = if j <= i { lower[i][j] } else { lower[j][i] };
+            }
+        }
+        out
     }
 }
 
@@ -438,7 +506,7 @@ mod tests {
         let free = [c("flex3"), c("flex1"), c("flex2")];
         let held = [c("abd1"), c("side")];
         let g = Vec3::new(0.5, -9.81, 1.2);
-        let mut worst: Real = 0.0;
+        let (mut worst, mut worst_mass): (Real, Real) = (0.0, 0.0);
         for k in 0..20 {
             let x = k as Real;
             let mut q = vec![0.0; 5];
@@ -470,8 +538,19 @@ mod tests {
                 let expected = tree.qddot[f.0];
                 worst = worst.max((qdd[i] - expected).abs() / expected.abs().max(1.0));
             }
+            // the tree's mass matrix with the held coordinates' rows and
+            // columns struck out
+            let m = sk.mass_matrix(&sk.poses(&q).unwrap_or_else(|e| panic!("{e}")));
+            let mc = chain.mass_matrix(&qf).unwrap_or_else(|e| panic!("{e}"));
+            for (i, a) in free.iter().enumerate() {
+                for (j, b) in free.iter().enumerate() {
+                    let scale = m[(a.0, a.0)];
+                    worst_mass = worst_mass.max((mc[i][j] - m[(a.0, b.0)]).abs() / scale);
+                }
+            }
         }
         assert!(worst < 1e-10, "largest relative difference {worst:e}");
+        assert!(worst_mass < 1e-12, "mass matrix: {worst_mass:e}");
     }
 
     #[test]
@@ -501,6 +580,11 @@ mod tests {
         let e = chain.forward_dynamics(&[0.0; 2], &[0.0; 3], &[0.0; 2], &Vec3::zeros(), &mut out);
         assert!(
             matches!(e, Err(BodyError::Dimension { what: "qdot", .. })),
+            "{e:?}"
+        );
+        let e = chain.mass_matrix(&[0.0; 3]);
+        assert!(
+            matches!(e, Err(BodyError::Dimension { what: "q", .. })),
             "{e:?}"
         );
     }

@@ -937,6 +937,12 @@ pub(crate) fn rms(v: &DVector<Real>, w: &DVector<Real>) -> Real {
         .sqrt()
 }
 
+/// The end of a step of length h from t: the last output time `t_end`
+/// exactly when the step was cut to reach it ([`attempt_step`]).
+pub(crate) fn step_end(t: Real, h: Real, t_end: Real) -> Real {
+    if h == t_end - t { t_end } else { t + h }
+}
+
 /// An accepted step from (t, y, f) to (t_new, y_new, f_new) of length h.
 pub(crate) struct Step<'a> {
     pub t: Real,
@@ -956,7 +962,7 @@ impl<'a> Step<'a> {
         Step {
             t,
             h,
-            t_new: if h == t_end - t { t_end } else { t + h },
+            t_new: step_end(t, h, t_end),
             y,
             f,
             y_new,
