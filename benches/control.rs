@@ -7,7 +7,10 @@
 //! trial (4 digits × 9 parameters, from the descriptor start) and the
 //! paper's search (Fig. 2) on the same trial. Default tolerances (rtol
 //! 1e-8, atol 1e-10; the least-squares fit's own simulations at its
-//! default rtol 1e-6, atol 1e-8, and also at the data's 1e-8).
+//! default, Rosenbrock-W chains at rtol 1e-3, atol 1e-5, and also by
+//! Dormand-Prince at the data's 1e-8). The fit's simulations alone:
+//! Rosenbrock-W at rtol 1e-3 against Dormand-Prince at rtol 1e-6 (the
+//! fit's before).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use digitus_control::identify::{
@@ -77,6 +80,22 @@ fn bench(c: &mut Criterion) {
     g.bench_function("whole_skeleton_esdirk", |b| {
         b.iter(|| black_box(simulate(&hand, &joints, &times, None, &whole).unwrap()))
     });
+    // the fit's own simulations: Rosenbrock-W at its rtol 1e-3 against
+    // Dormand-Prince at the fit's previous rtol 1e-6
+    let loose = |method, rtol: Real| PdOptions {
+        method,
+        relative_tolerance: rtol,
+        absolute_tolerance: 1e-2 * rtol,
+        ..PdOptions::default()
+    };
+    let fit_w = loose(PdMethod::StiffChains, 1e-3);
+    let fit_dp = loose(PdMethod::Chains, 1e-6);
+    g.bench_function("stiff_chains_rosenbrock_w_rtol_1e-3", |b| {
+        b.iter(|| black_box(simulate(&hand, &joints, &times, None, &fit_w).unwrap()))
+    });
+    g.bench_function("chains_dopri5_rtol_1e-6", |b| {
+        b.iter(|| black_box(simulate(&hand, &joints, &times, None, &fit_dp).unwrap()))
+    });
     g.finish();
 
     let g0 = simulate(&hand, &joints, &times, None, &chains).unwrap_or_else(|e| panic!("{e}"));
@@ -87,12 +106,13 @@ fn bench(c: &mut Criterion) {
         terminal: Some(joints.iter().map(|j| j.terminal).collect()),
     };
     let start = descriptor_estimate(&hand, &measured, None).unwrap_or_else(|e| panic!("{e}"));
-    // the default fit (its simulations at rtol 1e-6, atol 1e-8, a
-    // finite-difference step of 1e-3) and the fit at the data's tolerance
-    // (rtol 1e-8, step 1e-4: the default before)
+    // the default fit (its simulations by Rosenbrock-W at rtol 1e-3, atol
+    // 1e-5, a finite-difference step of 1e-3) and the fit at the data's
+    // tolerance (Dormand-Prince at rtol 1e-8, step 1e-4)
     let tight = LsqOptions {
         step: 1e-4,
         fit_tolerances: None,
+        fit_method: None,
         ..LsqOptions::default()
     };
     let fit_with = |lsq: &LsqOptions| {

@@ -214,7 +214,7 @@ pub(crate) fn groups(
     pd: &crate::PdOptions,
 ) -> Vec<Vec<usize>> {
     let all = vec![(0..names.len()).collect()];
-    if pd.passive || pd.method != crate::PdMethod::Chains {
+    if pd.passive || pd.method == crate::PdMethod::WholeSkeleton {
         return all;
     }
     let Some(controlled) = names

@@ -13,7 +13,7 @@
 
 use crate::ControlError;
 use crate::descriptors::{Descriptors, descriptors, rmse};
-use crate::pd::{Grasp, JointControl, PdOptions, Schedule, simulate, simulate_on};
+use crate::pd::{Grasp, JointControl, PdMethod, PdOptions, Schedule, simulate, simulate_on};
 use digitus_fit::{Options, Problem, levenberg_marquardt, standard_errors};
 use digitus_math::Real;
 use digitus_model::CompiledModel;
@@ -678,21 +678,28 @@ pub struct LsqOptions {
     /// 1e-3: the simulated angles are smooth in the parameters only to the
     /// integration error ε ≈ rtol (relative), so a forward difference errs
     /// by ≈ ε/h from the integration and ≈ h/2 (relative) from its
-    /// truncation; h ≈ √(2ε) balances them: 1.4e-3 at the fit's rtol 1e-6
-    /// ([`LsqOptions::fit_tolerances`]), a Jacobian good to ~1e-3, with the
-    /// step a thousand times the integration error. (At rtol 1e-6 a step of
-    /// 1e-4 left the Jacobian good to ~1e-2 only: 47 iterations instead of
-    /// 36 on the 12-joint bench trial.)
+    /// truncation; h ≈ √(2ε) balances them for adaptive differences (1.4e-3
+    /// at rtol 1e-6). The default differences replay the nominal run's
+    /// steps ([`LsqOptions::replayed_differences`]), smooth in the
+    /// parameters: only the truncation's h/2 remains, a Jacobian good to
+    /// ~1e-3 whatever the fit's tolerance. (At rtol 1e-6 without replay a
+    /// step of 1e-4 left the Jacobian good to ~1e-2 only: 47 iterations
+    /// instead of 36 on the 12-joint bench trial.)
     pub step: Real,
     /// Tolerances (relative [1], absolute [rad, rad/s]) of the fit's own
     /// simulations (the trial steps, Jacobians and standard errors); None:
     /// those of the caller's [`PdOptions`], which the returned simulation
-    /// and RMSE always use. Default (1e-6, 1e-8): on the 12-joint bench
-    /// trial the parameters are those of the fit at the default 1e-8 to
-    /// 4e-6 relative (noise-free), on a noisy digit to a small fraction of
-    /// their standard errors (test
-    /// `the_fit_at_its_looser_tolerance_finds_the_tight_fit_parameters`),
-    /// in about half the time (bench `identify_12_joints`).
+    /// and RMSE always use. Default (1e-3, 1e-5) with
+    /// [`LsqOptions::fit_method`]'s Rosenbrock-W chains: their angles are
+    /// within 7e-5 rad (0.004°) of the exact ones on the synthetic
+    /// cohort's trials (ROS34PW2's error is ~10 times below its rtol
+    /// here), 2 % of the measurement noise (0.5°, 20 Hz low-pass), so the
+    /// fit's minimum is the exact one's to a small fraction of the standard
+    /// errors (test
+    /// `the_fit_at_its_looser_tolerance_finds_the_tight_fit_parameters`).
+    /// The full cohort's fits with it against the previous (1e-6, 1e-8)
+    /// Dormand-Prince: RMSE median 0.43° vs 0.45°, largest 2.44° vs 2.67°,
+    /// in 56 s vs 81 s (docs/identification.md).
     pub fit_tolerances: Option<(Real, Real)>,
     /// Central differences (2 simulations per parameter) instead of the
     /// default forward ones (1). The trajectory's error control makes it
@@ -704,12 +711,22 @@ pub struct LsqOptions {
     /// digit against 242-248).
     pub central_differences: bool,
     /// The differences simulated on the steps of the nominal simulation
-    /// (digitus-sim's `integrate_explicit_replayed`, without error
+    /// (digitus-sim's `integrate_explicit_replayed` or
+    /// `integrate_rosenbrock_w` with the steps given, without error
     /// control): smooth in the parameters, so the Jacobian loses the
     /// integration's step-size noise. Default true: on the synthetic
     /// cohort's trials it found lower minima (docs/identification.md).
     /// Without effect for the whole-skeleton method (implicit).
     pub replayed_differences: bool,
+    /// How the fit's own simulations integrate (None: as the caller's
+    /// [`PdOptions`]). Default `PdMethod::StiffChains`: the digit's
+    /// distal damping mode (eigenvalues near −1000 s⁻¹) holds
+    /// Dormand-Prince at its stability limit, ~400 steps per digit and
+    /// 1.5 s at any tolerance; the Rosenbrock-W method with the
+    /// controller's Jacobian takes the steps rtol 1e-3 needs (a third of
+    /// the simulation time of Dormand-Prince at rtol 1e-6 on a cohort
+    /// trial).
+    pub fit_method: Option<PdMethod>,
     /// Largest number of Jacobians.
     pub max_iterations: usize,
     /// Bounds on every parameter as factors of the start: [start/f, start·f].
@@ -723,9 +740,10 @@ impl Default for LsqOptions {
     fn default() -> Self {
         Self {
             step: 1e-3,
-            fit_tolerances: Some((1e-6, 1e-8)),
+            fit_tolerances: Some((1e-3, 1e-5)),
             central_differences: false,
             replayed_differences: true,
+            fit_method: Some(PdMethod::StiffChains),
             max_iterations: 50,
             bound_factor: 100.0,
             undetermined_relative_error: 1.0,
@@ -834,18 +852,15 @@ fn fit_chain(
     pd: &PdOptions,
     options: &LsqOptions,
 ) -> Result<ChainFit, ControlError> {
-    let fit_pd;
-    let pd = match options.fit_tolerances {
-        Some((relative_tolerance, absolute_tolerance)) => {
-            fit_pd = PdOptions {
-                relative_tolerance,
-                absolute_tolerance,
-                ..pd.clone()
-            };
-            &fit_pd
-        }
-        None => pd,
-    };
+    let mut fit_pd = pd.clone();
+    if let Some((relative_tolerance, absolute_tolerance)) = options.fit_tolerances {
+        fit_pd.relative_tolerance = relative_tolerance;
+        fit_pd.absolute_tolerance = absolute_tolerance;
+    }
+    if let Some(method) = options.fit_method {
+        fit_pd.method = method;
+    }
+    let pd = &fit_pd;
     let mut problem = AngleFit {
         model,
         measured,

@@ -40,9 +40,10 @@ use digitus_body::{CoordinateIndex, DynamicsWorkspace, MAX_LINKS, SerialChain, S
 use digitus_math::{Real, Vec3};
 use digitus_model::CompiledModel;
 use digitus_sim::{
-    OdeOptions, OdeSystem, Solution, integrate, integrate_explicit_recorded,
-    integrate_explicit_replayed,
+    ApproximateJacobian, OdeOptions, OdeSystem, Solution, integrate, integrate_explicit_recorded,
+    integrate_explicit_replayed, integrate_rosenbrock_w,
 };
+use nalgebra::DMatrix;
 use std::cell::RefCell;
 
 /// One controlled joint: its coordinate, gains, torque bound and postures.
@@ -147,6 +148,15 @@ pub enum PdMethod {
     /// span chains) or the controlled joints do not split into chains.
     #[default]
     Chains,
+    /// The chains of [`PdMethod::Chains`] by digitus-sim's Rosenbrock-W
+    /// method ROS34PW2 (order 3) with the controller's Jacobian
+    /// (−M⁻¹Kᵖ, −M⁻¹Kᵈ, M the chain's mass matrix at the step's start):
+    /// stable in the distal joint's damping mode (Kᵈ on its small inertia,
+    /// eigenvalues near −1000 s⁻¹ on the synthetic cohort), where
+    /// Dormand-Prince's steps stay at its stability limit whatever the
+    /// tolerance. For loose tolerances (the least-squares fit's); at tight
+    /// ones its third order takes more steps than Dormand-Prince's fifth.
+    StiffChains,
     /// The whole skeleton in one system, digitus-sim's ESDIRK3(2) (the
     /// first implementation; the reference of the tests and benches).
     WholeSkeleton,
@@ -175,6 +185,10 @@ struct PlantWork {
     u: Vec<Real>,
     tau: Vec<Real>,
     dynamics: DynamicsWorkspace,
+    /// The serial chain's mass matrix at the angles `mass_at` of the last
+    /// right-hand side.
+    mass_at: Vec<Real>,
+    mass: [[Real; MAX_LINKS]; MAX_LINKS],
 }
 
 impl OdeSystem for Plant<'_> {
@@ -191,9 +205,16 @@ impl OdeSystem for Plant<'_> {
             }
             dydt[..n].copy_from_slice(&y[n..]);
             let (q, u) = y.split_at(n);
-            return serial
-                .forward_dynamics(q, u, &tau[..n], &self.gravity, &mut dydt[n..])
-                .map_err(|e| e.to_string());
+            let mass = serial
+                .forward_dynamics_and_mass(q, u, &tau[..n], &self.gravity, &mut dydt[n..])
+                .map_err(|e| e.to_string())?;
+            // kept for the approximate Jacobian at this posture (the
+            // Rosenbrock-W step asks for it at the point just evaluated)
+            let mut work = self.work.borrow_mut();
+            work.mass_at.clear();
+            work.mass_at.extend_from_slice(q);
+            work.mass = mass;
+            return Ok(());
         }
         let mut work = self.work.borrow_mut();
         let PlantWork {
@@ -201,6 +222,7 @@ impl OdeSystem for Plant<'_> {
             u,
             tau,
             dynamics,
+            ..
         } = &mut *work;
         q.clear();
         q.extend_from_slice(&self.q0);
@@ -231,7 +253,64 @@ impl OdeSystem for Plant<'_> {
     }
 }
 
+/// J̃ = [[0, I], [−M⁻¹Kᵖ, −M⁻¹Kᵈ]]: the controller's part of the
+/// Jacobian (its clamp ignored, so that J̃ is smooth in the gains; any J̃
+/// keeps a W-method's order), M the controlled joints' mass matrix at q.
+impl ApproximateJacobian for Plant<'_> {
+    fn approximate_jacobian(
+        &self,
+        _t: Real,
+        y: &[Real],
+        jacobian: &mut DMatrix<Real>,
+    ) -> Result<(), String> {
+        let n = self.joints.len();
+        let mass = self.mass_matrix(&y[..n])?;
+        let Some(cholesky) = mass.cholesky() else {
+            return Err("the mass matrix of the controlled joints is not positive definite".into());
+        };
+        let inverse = cholesky.inverse();
+        for (k, j) in self.joints.iter().enumerate() {
+            jacobian[(k, n + k)] = 1.0;
+            // a clamped joint's torque does not depend on the state
+            let free = -j.kp * (y[k] - j.terminal) - j.kd * y[n + k];
+            if free.abs() >= j.m_max {
+                continue;
+            }
+            for i in 0..n {
+                jacobian[(n + i, k)] = -inverse[(i, k)] * j.kp;
+                jacobian[(n + i, n + k)] = -inverse[(i, k)] * j.kd;
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Plant<'_> {
+    /// The mass matrix of the controlled joints at their angles `q` (the
+    /// others held) [kg m²].
+    fn mass_matrix(&self, q: &[Real]) -> Result<DMatrix<Real>, String> {
+        let n = self.joints.len();
+        if let Some(serial) = &self.serial {
+            let work = self.work.borrow();
+            let m = if work.mass_at == q {
+                work.mass
+            } else {
+                serial.mass_matrix(q).map_err(|e| e.to_string())?
+            };
+            return Ok(DMatrix::from_fn(n, n, |i, k| m[i][k]));
+        }
+        let mut full = self.q0.clone();
+        for (c, v) in self.controlled.iter().zip(q) {
+            full[c.index()] = *v;
+        }
+        let poses = self.skeleton.poses(&full).map_err(|e| e.to_string())?;
+        let m = self.skeleton.mass_matrix(&poses);
+        let c = &self.controlled;
+        Ok(DMatrix::from_fn(n, n, |i, k| {
+            m[(c[i].index(), c[k].index())]
+        }))
+    }
+
     /// Integrate from the controls' initial angles at rest; with `replay`,
     /// on those steps (explicit method only); the steps taken come back
     /// (empty for the implicit method).
@@ -250,6 +329,7 @@ impl Plant<'_> {
             OdeOptions::with_tolerances(options.relative_tolerance, options.absolute_tolerance);
         match (options.method, replay) {
             (PdMethod::Chains, None) => integrate_explicit_recorded(self, &y0, times, &ode),
+            (PdMethod::StiffChains, steps) => integrate_rosenbrock_w(self, &y0, times, &ode, steps),
             (PdMethod::Chains, Some(steps)) => {
                 integrate_explicit_replayed(self, &y0, times, &ode, steps)
                     .map(|s| (s, steps.to_vec()))
@@ -350,7 +430,7 @@ pub(crate) fn simulate_on(
         evaluations: 0,
     };
     let split = match options.method {
-        PdMethod::Chains if !options.passive => chains(sk, &controlled),
+        PdMethod::Chains | PdMethod::StiffChains if !options.passive => chains(sk, &controlled),
         _ => None,
     };
     let whole_options;

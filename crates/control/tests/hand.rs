@@ -198,17 +198,20 @@ fn add_noise(measured: &mut Measured, seed: u64) -> Real {
 
 /// The least-squares fit from the descriptor start, its time reported.
 fn fit_from_descriptors(c: &CompiledModel, measured: &Measured, what: &str) -> Identified {
+    fit_from_descriptors_with(c, measured, what, &LsqOptions::default())
+}
+
+/// [`fit_from_descriptors`] with these options.
+fn fit_from_descriptors_with(
+    c: &CompiledModel,
+    measured: &Measured,
+    what: &str,
+    options: &LsqOptions,
+) -> Identified {
     let start = descriptor_estimate(c, measured, None).unwrap_or_else(|e| panic!("{e}"));
     let clock = Instant::now();
-    let fit = least_squares(
-        c,
-        measured,
-        &start,
-        None,
-        &PdOptions::default(),
-        &LsqOptions::default(),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let fit = least_squares(c, measured, &start, None, &PdOptions::default(), options)
+        .unwrap_or_else(|e| panic!("{e}"));
     eprintln!(
         "{what}: {:.3} s, {} simulations, {} iterations, rmse {:?} rad",
         clock.elapsed().as_secs_f64(),
@@ -246,7 +249,14 @@ fn least_squares_recovers_the_parameters_of_a_noise_free_grasp() {
     // one joint (MCP2; the others held)
     let truth = controls(&c, &[2], 10.0, 0.4)[..1].to_vec();
     let measured = measured_from(&c, &truth, &grid(101, 0.01));
-    let fit = fit_from_descriptors(&c, &measured, "1-joint identification");
+    // the fit's simulations at rtol 1e-7 (its default 1e-3 puts their
+    // integration error, ~1e-4 rad, into the parameters: 1.2e-3 here; the
+    // default is checked against this tight fit with noise below)
+    let tight = LsqOptions {
+        fit_tolerances: Some((1e-7, 1e-9)),
+        ..LsqOptions::default()
+    };
+    let fit = fit_from_descriptors_with(&c, &measured, "1-joint identification", &tight);
     assert_recovered(&fit, &truth, 1e-4);
 }
 
@@ -402,9 +412,10 @@ fn a_noisy_digit_is_fitted_to_the_noise_floor() {
 
 #[test]
 fn the_fit_at_its_looser_tolerance_finds_the_tight_fit_parameters() {
-    // the default fit (its simulations at rtol 1e-6, step 1e-3) against
-    // the fit at the data's tolerance (rtol 1e-8, step 1e-4 ≈ √(2·1e-8)):
-    // every parameter within a tenth of its standard error
+    // the default fit (its simulations by Rosenbrock-W at rtol 1e-3, step
+    // 1e-3) against the fit at the data's tolerance (Dormand-Prince at rtol
+    // 1e-8, step 1e-4 ≈ √(2·1e-8)): every parameter within a tenth of its
+    // standard error
     let c = hand();
     let truth = digit(&c, 3, 5.0);
     let mut measured = measured_from(&c, &truth, &grid(101, 0.01));
@@ -418,6 +429,7 @@ fn the_fit_at_its_looser_tolerance_finds_the_tight_fit_parameters() {
     let tight = fit(&LsqOptions {
         step: 1e-4,
         fit_tolerances: None,
+        fit_method: None,
         ..LsqOptions::default()
     });
     let se = tight.standard_errors.clone().unwrap_or_default();
