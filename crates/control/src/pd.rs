@@ -142,8 +142,9 @@ pub struct Grasp {
 pub enum PdMethod {
     /// Each independent chain of controlled joints (a digit on its held
     /// metacarpal) on a skeleton of its own, by digitus-sim's explicit
-    /// Dormand-Prince 5(4) (the PD problem is not stiff: its fastest mode
-    /// is ωₙ of the gains). Falls back to the whole skeleton when the
+    /// Dormand-Prince 5(4) (fifth order for the data's tight tolerances;
+    /// the distal damping mode holds its steps near its stability limit,
+    /// see [`PdMethod::StiffChains`]). Falls back to the whole skeleton when the
     /// passive forces are on (they are the whole model's: stiff, and may
     /// span chains) or the controlled joints do not split into chains.
     #[default]

@@ -1,11 +1,12 @@
 //! An explicit Runge-Kutta integrator with error control for non-stiff
 //! systems: Dormand-Prince 5(4).
 //!
-//! For systems whose fastest mode is resolved anyway by the accuracy asked
-//! (a PD-controlled finger: ωₙ of 10-30 rad/s, no passive damping whose
-//! I/B time constant is milliseconds), an explicit method costs a handful
-//! of right-hand-side evaluations per step, with no Jacobian and no Newton
-//! iteration, and its fifth order takes long steps at tight tolerances.
+//! For systems whose fastest mode is resolved anyway by the accuracy asked,
+//! an explicit method costs a handful of right-hand-side evaluations per
+//! step, with no Jacobian and no Newton iteration, and its fifth order
+//! takes long steps at tight tolerances. (A PD-controlled finger is mildly
+//! stiff, its distal damping mode near −1000 s⁻¹: at tight tolerances
+//! this method still wins; at loose ones [`crate::rosenbrock`] does.)
 //! Stiff systems (the passive hand, Hill muscles) belong to
 //! [`crate::ode::integrate`]; here a stiff system shows as many steps, and
 //! ends in [`OdeError::MaxStepsExceeded`] rather than a wrong answer.
