@@ -29,7 +29,7 @@ pub use error::{BodyError, ElementKind, ElementRef};
 pub use kinematics::Poses;
 pub use mass::MassProperties;
 pub use reaction::{JointReaction, JointReactions, ReactionFrame};
-pub use serial::{MAX_LINKS, SerialChain};
+pub use serial::{ChainMatrix, MAX_LINKS, SerialChain};
 pub use skeleton::{
     AxisMotion, AxisSpec, CoordinateIndex, CoordinateSpec, CouplerSpec, JointSpec, LandmarkIndex,
     LandmarkSpec, MassSpec, SegmentIndex, SegmentSpec, Skeleton, SkeletonSpec,

@@ -30,6 +30,10 @@ use digitus_math::{Iso3, Mat3, Real, Vec3};
 /// The most hinges a [`SerialChain`] takes (its buffers live on the stack).
 pub const MAX_LINKS: usize = 8;
 
+/// A matrix over a chain's hinges [their units]; entries beyond the
+/// chain's n × n unused.
+pub type ChainMatrix = [[Real; MAX_LINKS]; MAX_LINKS];
+
 /// One hinge and the rigid body it turns.
 #[derive(Clone, Debug)]
 struct Link {
@@ -200,7 +204,7 @@ impl SerialChain {
     ///
     /// # Errors
     /// [`BodyError::Dimension`] for a `q` of the wrong length.
-    pub fn mass_matrix(&self, q: &[Real]) -> Result<[[Real; MAX_LINKS]; MAX_LINKS], BodyError> {
+    pub fn mass_matrix(&self, q: &[Real]) -> Result<ChainMatrix, BodyError> {
         let n = self.links.len();
         if q.len() != n {
             return Err(BodyError::Dimension {
@@ -210,8 +214,10 @@ impl SerialChain {
             });
         }
         let zero = [0.0; MAX_LINKS];
-        let (_, mm) = self.bias_and_mass(q, &zero[..n], &Vec3::zeros());
-        Ok(self.in_given_order(&mm))
+        let (mut lower, mut out) = ([[0.0; MAX_LINKS]; MAX_LINKS], [[0.0; MAX_LINKS]; MAX_LINKS]);
+        self.bias_and_mass(q, &zero[..n], &Vec3::zeros(), &mut lower);
+        self.in_given_order(&lower, &mut out);
+        Ok(out)
     }
 
     /// The bias forces b (RNEA with q̈ = 0, the base accelerating at −g)
@@ -221,7 +227,8 @@ impl SerialChain {
         q: &[Real],
         qdot: &[Real],
         gravity_g: &Vec3,
-    ) -> ([Real; MAX_LINKS], [[Real; MAX_LINKS]; MAX_LINKS]) {
+        mm: &mut ChainMatrix,
+    ) -> [Real; MAX_LINKS] {
         let n = self.links.len();
         let zero = Vec3::zeros();
         // per link, world axes: hinge axis sₖzₖ, origin, centre of mass,
@@ -271,7 +278,9 @@ impl SerialChain {
             bias[k] = axis[k].dot(&m);
         }
         // mass matrix from the Jacobian columns (lower triangle)
-        let mut mm = [[0.0; MAX_LINKS]; MAX_LINKS];
+        for row in mm.iter_mut().take(n) {
+            row[..n].fill(0.0);
+        }
         for b in 0..n {
             let (mass, c, i) = (self.links[b].mass, com[b], &inertia[b]);
             let mut lin = [zero; MAX_LINKS];
@@ -286,7 +295,7 @@ impl SerialChain {
                 }
             }
         }
-        (bias, mm)
+        bias
     }
 
     /// q̈ [rad/s²] of the free coordinates, in the order they were given, at
@@ -303,14 +312,15 @@ impl SerialChain {
         gravity_g: &Vec3,
         qddot: &mut [Real],
     ) -> Result<(), BodyError> {
-        self.forward_dynamics_and_mass(q, qdot, tau, gravity_g, qddot)
-            .map(|_| ())
+        let mut mass = [[0.0; MAX_LINKS]; MAX_LINKS];
+        self.forward_dynamics_and_mass(q, qdot, tau, gravity_g, qddot, &mut mass)
     }
 
     /// q̈ [rad/s²] of the free coordinates, in the order they were given, at
     /// their angles `q` [rad], speeds `qdot` [rad/s] and generalised forces
     /// `tau` [N m], gravity `gravity_g` [m/s²] in the root frame, and the
-    /// mass matrix M(q) there as [`SerialChain::mass_matrix`] gives it.
+    /// mass matrix M(q) there into `mass` as [`SerialChain::mass_matrix`]
+    /// gives it (its first n × n entries).
     ///
     /// # Errors
     /// [`BodyError::Dimension`] for inputs of the wrong length,
@@ -323,7 +333,8 @@ impl SerialChain {
         tau: &[Real],
         gravity_g: &Vec3,
         qddot: &mut [Real],
-    ) -> Result<[[Real; MAX_LINKS]; MAX_LINKS], BodyError> {
+        mass: &mut ChainMatrix,
+    ) -> Result<(), BodyError> {
         let n = self.links.len();
         for (what, v) in [("q", q.len()), ("qdot", qdot.len()), ("tau", tau.len())]
             .into_iter()
@@ -337,8 +348,9 @@ impl SerialChain {
                 });
             }
         }
-        let (bias, mut mm) = self.bias_and_mass(q, qdot, gravity_g);
-        let mass = self.in_given_order(&mm);
+        let mut mm = [[0.0; MAX_LINKS]; MAX_LINKS];
+        let bias = self.bias_and_mass(q, qdot, gravity_g, &mut mm);
+        self.in_given_order(&mm, mass);
         // Cholesky M = L Lᵀ in place, then the two triangular solves
         let mut x = [0.0; MAX_LINKS];
         for (k, l) in self.links.iter().enumerate() {
@@ -384,22 +396,17 @@ impl SerialChain {
             }
             qddot[l.coordinate] = x[k];
         }
-        Ok(mass)
+        Ok(())
     }
 
-    /// The full matrix in the free coordinates' order from its lower
-    /// triangle in link order.
-    fn in_given_order(
-        &self,
-        lower: &[[Real; MAX_LINKS]; MAX_LINKS],
-    ) -> [[Real; MAX_LINKS]; MAX_LINKS] {
-        let mut out = [[0.0; MAX_LINKS]; MAX_LINKS];
+    /// The full matrix into `out` (its first n × n entries) in the free
+    /// coordinates' order from its lower triangle in link order.
+    fn in_given_order(&self, lower: &ChainMatrix, out: &mut ChainMatrix) {
         for (i, a) in self.links.iter().enumerate() {
             for (j, b) in self.links.iter().enumerate() {
                 out[a.coordinate][b.coordinate] = if j <= i { lower[i][j] } else { lower[j][i] };
             }
         }
-        out
     }
 }
 

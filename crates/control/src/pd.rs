@@ -36,7 +36,9 @@
 
 use crate::ControlError;
 use crate::chain::chains;
-use digitus_body::{CoordinateIndex, DynamicsWorkspace, MAX_LINKS, SerialChain, Skeleton};
+use digitus_body::{
+    ChainMatrix, CoordinateIndex, DynamicsWorkspace, MAX_LINKS, SerialChain, Skeleton,
+};
 use digitus_math::{Real, Vec3};
 use digitus_model::CompiledModel;
 use digitus_sim::{
@@ -189,7 +191,7 @@ struct PlantWork {
     /// The serial chain's mass matrix at the angles `mass_at` of the last
     /// right-hand side.
     mass_at: Vec<Real>,
-    mass: [[Real; MAX_LINKS]; MAX_LINKS],
+    mass: ChainMatrix,
 }
 
 impl OdeSystem for Plant<'_> {
@@ -206,16 +208,23 @@ impl OdeSystem for Plant<'_> {
             }
             dydt[..n].copy_from_slice(&y[n..]);
             let (q, u) = y.split_at(n);
-            let mass = serial
-                .forward_dynamics_and_mass(q, u, &tau[..n], &self.gravity, &mut dydt[n..])
-                .map_err(|e| e.to_string())?;
-            // kept for the approximate Jacobian at this posture (the
+            // M kept for the approximate Jacobian at this posture (the
             // Rosenbrock-W step asks for it at the point just evaluated)
             let mut work = self.work.borrow_mut();
+            let work = &mut *work;
             work.mass_at.clear();
-            work.mass_at.extend_from_slice(q);
-            work.mass = mass;
-            return Ok(());
+            let evaluated = serial.forward_dynamics_and_mass(
+                q,
+                u,
+                &tau[..n],
+                &self.gravity,
+                &mut dydt[n..],
+                &mut work.mass,
+            );
+            if evaluated.is_ok() {
+                work.mass_at.extend_from_slice(q);
+            }
+            return evaluated.map_err(|e| e.to_string());
         }
         let mut work = self.work.borrow_mut();
         let PlantWork {
