@@ -312,8 +312,7 @@ impl SerialChain {
         gravity_g: &Vec3,
         qddot: &mut [Real],
     ) -> Result<(), BodyError> {
-        let mut mass = [[0.0; MAX_LINKS]; MAX_LINKS];
-        self.forward_dynamics_and_mass(q, qdot, tau, gravity_g, qddot, &mut mass)
+        self.dynamics(q, qdot, tau, gravity_g, qddot, None)
     }
 
     /// q̈ [rad/s²] of the free coordinates, in the order they were given, at
@@ -335,6 +334,19 @@ impl SerialChain {
         qddot: &mut [Real],
         mass: &mut ChainMatrix,
     ) -> Result<(), BodyError> {
+        self.dynamics(q, qdot, tau, gravity_g, qddot, Some(mass))
+    }
+
+    /// [`SerialChain::forward_dynamics`], M into `mass` when given.
+    fn dynamics(
+        &self,
+        q: &[Real],
+        qdot: &[Real],
+        tau: &[Real],
+        gravity_g: &Vec3,
+        qddot: &mut [Real],
+        mass: Option<&mut ChainMatrix>,
+    ) -> Result<(), BodyError> {
         let n = self.links.len();
         for (what, v) in [("q", q.len()), ("qdot", qdot.len()), ("tau", tau.len())]
             .into_iter()
@@ -350,7 +362,9 @@ impl SerialChain {
         }
         let mut mm = [[0.0; MAX_LINKS]; MAX_LINKS];
         let bias = self.bias_and_mass(q, qdot, gravity_g, &mut mm);
-        self.in_given_order(&mm, mass);
+        if let Some(mass) = mass {
+            self.in_given_order(&mm, mass);
+        }
         // Cholesky M = L Lᵀ in place, then the two triangular solves
         let mut x = [0.0; MAX_LINKS];
         for (k, l) in self.links.iter().enumerate() {

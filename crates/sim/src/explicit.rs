@@ -38,7 +38,8 @@
 //! the first-same-as-last stage).
 
 use crate::ode::{
-    OdeError, OdeOptions, OdeSystem, Solution, Stats, Step, attempt_step, starting_step,
+    OdeError, OdeOptions, OdeSystem, PiController, Solution, Stats, Step, attempt_step,
+    starting_step,
 };
 use digitus_math::Real;
 use nalgebra::DVector;
@@ -230,8 +231,14 @@ fn dormand_prince(
     }
     .min(options.max_step);
     let mut next_output = 1;
-    let mut error_previous: Real = 1e-4;
-    let mut rejected_last = false;
+    let mut controller = PiController::new(
+        PI_ALPHA,
+        PI_BETA,
+        ERROR_ORDER,
+        SAFETY,
+        GROWTH_MAX,
+        SHRINK_MIN,
+    );
     let mut attempts = 0usize;
     let mut k: Vec<DVector<Real>> = vec![DVector::zeros(n); STAGES];
     // the step's buffers, reused: no allocation per step
@@ -286,19 +293,10 @@ fn dormand_prince(
             std::mem::swap(&mut y, &mut y_new);
             f.copy_from(f_new);
             stats.steps += 1;
-            let factor = SAFETY * error.max(1e-10).powf(-PI_ALPHA) * error_previous.powf(PI_BETA);
-            h *= factor.clamp(SHRINK_MIN, if rejected_last { 1.0 } else { GROWTH_MAX });
-            error_previous = error.max(1e-4);
-            rejected_last = false;
+            h *= controller.accepted(error);
         } else {
             stats.rejected += 1;
-            let factor = if error.is_finite() {
-                (SAFETY * error.powf(-1.0 / ERROR_ORDER)).clamp(SHRINK_MIN, 1.0)
-            } else {
-                SHRINK_MIN
-            };
-            h *= factor;
-            rejected_last = true;
+            h *= controller.rejected(error);
         }
     }
     Ok((

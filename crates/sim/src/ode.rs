@@ -926,6 +926,71 @@ pub(crate) fn starting_step(
     Ok((100.0 * h0).min(h1).min(span))
 }
 
+/// The PI step-size controller of the explicit and Rosenbrock-W
+/// integrators (Gustafsson, Lundh & Söderlind, BIT 28, 1988; Hairer,
+/// Nørsett & Wanner I §II.4): after an accepted step of error e (weighted
+/// norm, tolerance 1) h grows by safety·e^−α·e_prev^β within [shrink,
+/// growth] (growth 1 right after a rejection); after a rejected one it
+/// shrinks by safety·e^(−1/k) within [shrink, 1] (k the error's order;
+/// by `shrink` for a non-finite e).
+pub(crate) struct PiController {
+    alpha: Real,
+    beta: Real,
+    error_order: Real,
+    safety: Real,
+    growth_max: Real,
+    shrink_min: Real,
+    error_previous: Real,
+    rejected_last: bool,
+}
+
+impl PiController {
+    /// A controller with these constants, no step taken yet.
+    pub fn new(
+        alpha: Real,
+        beta: Real,
+        error_order: Real,
+        safety: Real,
+        growth_max: Real,
+        shrink_min: Real,
+    ) -> Self {
+        Self {
+            alpha,
+            beta,
+            error_order,
+            safety,
+            growth_max,
+            shrink_min,
+            error_previous: 1e-4,
+            rejected_last: false,
+        }
+    }
+
+    /// The factor of h after an accepted step of error `error`.
+    pub fn accepted(&mut self, error: Real) -> Real {
+        let factor =
+            self.safety * error.max(1e-10).powf(-self.alpha) * self.error_previous.powf(self.beta);
+        let growth = if self.rejected_last {
+            1.0
+        } else {
+            self.growth_max
+        };
+        self.error_previous = error.max(1e-4);
+        self.rejected_last = false;
+        factor.clamp(self.shrink_min, growth)
+    }
+
+    /// The factor of h after a rejected step of error `error`.
+    pub fn rejected(&mut self, error: Real) -> Real {
+        self.rejected_last = true;
+        if error.is_finite() {
+            (self.safety * error.powf(-1.0 / self.error_order)).clamp(self.shrink_min, 1.0)
+        } else {
+            self.shrink_min
+        }
+    }
+}
+
 /// Weighted root mean square √(Σ (vᵢ/wᵢ)²/n).
 pub(crate) fn rms(v: &DVector<Real>, w: &DVector<Real>) -> Real {
     let n = v.len() as Real;

@@ -45,7 +45,8 @@
 //! rejected one three evaluations and a factorisation (J̃ is kept).
 
 use crate::ode::{
-    OdeError, OdeOptions, OdeSystem, Solution, Stats, Step, attempt_step, starting_step, step_end,
+    OdeError, OdeOptions, OdeSystem, PiController, Solution, Stats, Step, attempt_step,
+    starting_step, step_end,
 };
 use digitus_math::Real;
 use nalgebra::{DMatrix, DVector};
@@ -214,8 +215,14 @@ pub fn integrate_rosenbrock_w(
     let (mut yi, mut fi, mut coupled) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(n));
     let (mut y_new, mut f_new, mut e) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(n));
     let mut next_output = 1;
-    let mut error_previous: Real = 1e-4;
-    let mut rejected_last = false;
+    let mut controller = PiController::new(
+        PI_ALPHA,
+        PI_BETA,
+        ERROR_ORDER,
+        SAFETY,
+        GROWTH_MAX,
+        SHRINK_MIN,
+    );
     let mut attempts = 0usize;
     while t < t_end {
         attempts += 1;
@@ -298,19 +305,10 @@ pub fn integrate_rosenbrock_w(
             std::mem::swap(&mut y, &mut y_new);
             std::mem::swap(&mut f, &mut f_new);
             stats.steps += 1;
-            let factor = SAFETY * error.max(1e-10).powf(-PI_ALPHA) * error_previous.powf(PI_BETA);
-            h *= factor.clamp(SHRINK_MIN, if rejected_last { 1.0 } else { GROWTH_MAX });
-            error_previous = error.max(1e-4);
-            rejected_last = false;
+            h *= controller.accepted(error);
         } else {
             stats.rejected += 1;
-            let factor = if error.is_finite() {
-                (SAFETY * error.powf(-1.0 / ERROR_ORDER)).clamp(SHRINK_MIN, 1.0)
-            } else {
-                SHRINK_MIN
-            };
-            h *= factor;
-            rejected_last = true;
+            h *= controller.rejected(error);
         }
     }
     let solution = Solution {

@@ -1,6 +1,9 @@
 //! The explicit Dormand-Prince integrator against its order conditions
 //! (from their definitions) and the closed form of a harmonic oscillator.
 
+mod common;
+
+use common::slope;
 use digitus_math::Real;
 use digitus_sim::explicit::coefficients::{A, B, B_HAT, C, STAGES};
 use digitus_sim::{
@@ -90,16 +93,6 @@ impl OdeSystem for Oscillator {
         dydt[1] = -self.omega * self.omega * y[0];
         Ok(())
     }
-}
-
-fn slope(xs: &[Real], ys: &[Real]) -> Real {
-    let n = xs.len() as Real;
-    let (mx, my) = (xs.iter().sum::<Real>() / n, ys.iter().sum::<Real>() / n);
-    xs.iter()
-        .zip(ys)
-        .map(|(x, y)| (x - mx) * (y - my))
-        .sum::<Real>()
-        / xs.iter().map(|x| (x - mx) * (x - mx)).sum::<Real>()
 }
 
 #[test]

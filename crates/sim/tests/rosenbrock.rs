@@ -3,6 +3,9 @@
 //! a linear and a nonlinear system; its steps on a stiff system against
 //! Dormand-Prince's; its error against the tolerance; replay and errors.
 
+mod common;
+
+use common::slope;
 use digitus_math::Real;
 use digitus_sim::rosenbrock::coefficients::{ALPHA, B, B_HAT, COUPLING, GAMMA, STAGES};
 use digitus_sim::{
@@ -109,16 +112,6 @@ impl ApproximateJacobian for Riccati {
         };
         Ok(())
     }
-}
-
-fn slope(xs: &[Real], ys: &[Real]) -> Real {
-    let n = xs.len() as Real;
-    let (mx, my) = (xs.iter().sum::<Real>() / n, ys.iter().sum::<Real>() / n);
-    xs.iter()
-        .zip(ys)
-        .map(|(x, y)| (x - mx) * (y - my))
-        .sum::<Real>()
-        / xs.iter().map(|x| (x - mx) * (x - mx)).sum::<Real>()
 }
 
 /// The global error at t_end on `n` equal steps (replayed: no error test;
