@@ -177,6 +177,9 @@ struct Plant<'a> {
     /// The controlled joints as a serial chain (a digit on its held
     /// metacarpal): its own forward dynamics instead of the tree's.
     serial: Option<SerialChain>,
+    /// Keep the serial chain's mass matrix of the last right-hand side
+    /// (for the Rosenbrock-W method's approximate Jacobian).
+    keep_mass: bool,
     /// The right-hand side's buffers (reused: no allocation per call).
     work: RefCell<PlantWork>,
 }
@@ -208,19 +211,19 @@ impl OdeSystem for Plant<'_> {
             }
             dydt[..n].copy_from_slice(&y[n..]);
             let (q, u) = y.split_at(n);
+            let (tau, gravity, qddot) = (&tau[..n], &self.gravity, &mut dydt[n..]);
+            if !self.keep_mass {
+                return serial
+                    .forward_dynamics(q, u, tau, gravity, qddot)
+                    .map_err(|e| e.to_string());
+            }
             // M kept for the approximate Jacobian at this posture (the
             // Rosenbrock-W step asks for it at the point just evaluated)
             let mut work = self.work.borrow_mut();
             let work = &mut *work;
             work.mass_at.clear();
-            let evaluated = serial.forward_dynamics_and_mass(
-                q,
-                u,
-                &tau[..n],
-                &self.gravity,
-                &mut dydt[n..],
-                &mut work.mass,
-            );
+            let evaluated =
+                serial.forward_dynamics_and_mass(q, u, tau, gravity, qddot, &mut work.mass);
             if evaluated.is_ok() {
                 work.mass_at.extend_from_slice(q);
             }
@@ -456,6 +459,7 @@ pub(crate) fn simulate_on(
                     controlled: chain.controlled.clone(),
                     held: chain.held.iter().map(|c| (*c, 0.0)).collect(),
                     serial: chain.skeleton.serial_chain(&local, &chain.controlled),
+                    keep_mass: options.method == PdMethod::StiffChains,
                     q0: local,
                     gravity: chain
                         .gravity(sk, &q0, &gravity)
@@ -483,6 +487,7 @@ pub(crate) fn simulate_on(
                 gravity,
                 passive: options.passive,
                 serial: None,
+                keep_mass: false,
                 work: RefCell::default(),
             };
             whole_options = PdOptions {
