@@ -38,8 +38,8 @@
 //! the first-same-as-last stage).
 
 use crate::ode::{
-    OdeError, OdeOptions, OdeSystem, PiController, Solution, Stats, Step, attempt_step,
-    starting_step,
+    OdeError, OdeOptions, OdeSystem, PiController, Solution, Stats, Step, error_weights_into,
+    next_step, starting_step,
 };
 use digitus_math::Real;
 use nalgebra::DVector;
@@ -191,9 +191,7 @@ fn dormand_prince(
         Ok::<_, OdeError>(dydt)
     };
     let weights_into = |a: &DVector<Real>, b: &DVector<Real>, w: &mut DVector<Real>| {
-        for i in 0..n {
-            w[i] = atol[i] + rtol * a[i].abs().max(b[i].abs());
-        }
+        error_weights_into(&atol, rtol, a, b, w)
     };
     let weights = |a: &DVector<Real>, b: &DVector<Real>| {
         let mut w = DVector::zeros(n);
@@ -248,15 +246,7 @@ fn dormand_prince(
     let mut w = DVector::zeros(n);
     while t < t_end {
         attempts += 1;
-        h = match replay {
-            Some(steps) => *steps.get(accepted.len()).ok_or_else(|| {
-                OdeError::InvalidInput(format!(
-                    "the {} replayed steps end at t = {t} s, before {t_end} s",
-                    steps.len()
-                ))
-            })?,
-            None => attempt_step(t, h, t_end, attempts, options)?,
-        };
+        h = next_step(replay, accepted.len(), t, h, t_end, attempts, options)?;
         k[0].copy_from(&f);
         for i in 1..STAGES {
             yi.copy_from(&y);

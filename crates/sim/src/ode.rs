@@ -242,7 +242,8 @@ pub struct Stats {
     pub newton_failures: usize,
     /// Calls of [`OdeSystem::derivative`] (Jacobians and the start included).
     pub derivative_evaluations: usize,
-    /// Finite-difference Jacobians.
+    /// Jacobians: finite-difference ones (ESDIRK), approximate ones
+    /// supplied by the system (Rosenbrock-W).
     pub jacobians: usize,
     /// LU factorisations of `I − hγJ`.
     pub factorisations: usize,
@@ -642,10 +643,9 @@ impl Solver<'_> {
 
     /// Weights wᵢ = atolᵢ + rtol·max(|aᵢ|, |bᵢ|).
     fn weights(&self, a: &DVector<Real>, b: &DVector<Real>) -> DVector<Real> {
-        DVector::from_iterator(
-            self.n,
-            (0..self.n).map(|i| self.atol[i] + self.rtol * a[i].abs().max(b[i].abs())),
-        )
+        let mut w = DVector::zeros(self.n);
+        error_weights_into(&self.atol, self.rtol, a, b, &mut w);
+        w
     }
 
     /// The first step (Hairer, Nørsett & Wanner, Solving ODE I §II.4,
@@ -988,6 +988,43 @@ impl PiController {
         } else {
             self.shrink_min
         }
+    }
+}
+
+/// The error weights wᵢ = atolᵢ + rtol·max(|aᵢ|, |bᵢ|) of a step from a
+/// to b, into `w`.
+pub(crate) fn error_weights_into(
+    atol: &[Real],
+    rtol: Real,
+    a: &DVector<Real>,
+    b: &DVector<Real>,
+    w: &mut DVector<Real>,
+) {
+    for (i, w) in w.iter_mut().enumerate() {
+        *w = atol[i] + rtol * a[i].abs().max(b[i].abs());
+    }
+}
+
+/// The step of the next attempt: the next of the `replay`ed steps (the
+/// `taken`-th; an error when they end before `t_end`) or, adaptive,
+/// [`attempt_step`]'s.
+pub(crate) fn next_step(
+    replay: Option<&[Real]>,
+    taken: usize,
+    t: Real,
+    h: Real,
+    t_end: Real,
+    attempts: usize,
+    options: &OdeOptions,
+) -> Result<Real, OdeError> {
+    match replay {
+        Some(steps) => steps.get(taken).copied().ok_or_else(|| {
+            OdeError::InvalidInput(format!(
+                "the {} replayed steps end at t = {t} s, before {t_end} s",
+                steps.len()
+            ))
+        }),
+        None => attempt_step(t, h, t_end, attempts, options),
     }
 }
 

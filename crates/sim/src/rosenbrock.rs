@@ -45,8 +45,8 @@
 //! rejected one three evaluations and a factorisation (J̃ is kept).
 
 use crate::ode::{
-    OdeError, OdeOptions, OdeSystem, PiController, Solution, Stats, Step, attempt_step,
-    starting_step, step_end,
+    OdeError, OdeOptions, OdeSystem, PiController, Solution, Stats, Step, error_weights_into,
+    next_step, starting_step, step_end,
 };
 use digitus_math::Real;
 use nalgebra::{DMatrix, DVector};
@@ -182,9 +182,7 @@ pub fn integrate_rosenbrock_w(
             .map_err(|message| OdeError::Derivative { t, message })
     };
     let weights_into = |a: &DVector<Real>, b: &DVector<Real>, w: &mut DVector<Real>| {
-        for i in 0..n {
-            w[i] = atol[i] + rtol * a[i].abs().max(b[i].abs());
-        }
+        error_weights_into(&atol, rtol, a, b, w)
     };
     let mut y = DVector::from_column_slice(y0);
     let mut f = DVector::zeros(n);
@@ -226,15 +224,7 @@ pub fn integrate_rosenbrock_w(
     let mut attempts = 0usize;
     while t < t_end {
         attempts += 1;
-        h = match replay {
-            Some(steps) => *steps.get(accepted.len()).ok_or_else(|| {
-                OdeError::InvalidInput(format!(
-                    "the {} replayed steps end at t = {t} s, before {t_end} s",
-                    steps.len()
-                ))
-            })?,
-            None => attempt_step(t, h, t_end, attempts, options)?,
-        };
+        h = next_step(replay, accepted.len(), t, h, t_end, attempts, options)?;
         if jacobian_at != Some(t) {
             jacobian.fill(0.0);
             system
@@ -257,13 +247,12 @@ pub fn integrate_rosenbrock_w(
                 fi.copy_from(&f);
             } else {
                 yi.copy_from(&y);
-                let mut c = 0.0;
                 for (j, kj) in k.iter().enumerate().take(i) {
                     if ALPHA[i][j] != 0.0 {
                         yi.axpy(ALPHA[i][j], kj, 1.0);
-                        c += ALPHA[i][j];
                     }
                 }
+                let c: Real = ALPHA[i].iter().sum();
                 eval_into(t + c * h, &yi, &mut fi, &mut stats)?;
             }
             // right-hand side h fᵢ + h J̃ Σ γᵢⱼ kⱼ, solved in place
