@@ -206,13 +206,7 @@ impl SerialChain {
     /// [`BodyError::Dimension`] for a `q` of the wrong length.
     pub fn mass_matrix(&self, q: &[Real]) -> Result<ChainMatrix, BodyError> {
         let n = self.links.len();
-        if q.len() != n {
-            return Err(BodyError::Dimension {
-                what: "q",
-                got: q.len(),
-                expected: n,
-            });
-        }
+        self.check_lengths(&[("q", q.len())])?;
         let zero = [0.0; MAX_LINKS];
         let (mut lower, mut out) = ([[0.0; MAX_LINKS]; MAX_LINKS], [[0.0; MAX_LINKS]; MAX_LINKS]);
         self.bias_and_mass(q, &zero[..n], &Vec3::zeros(), &mut lower);
@@ -348,18 +342,12 @@ impl SerialChain {
         mass: Option<&mut ChainMatrix>,
     ) -> Result<(), BodyError> {
         let n = self.links.len();
-        for (what, v) in [("q", q.len()), ("qdot", qdot.len()), ("tau", tau.len())]
-            .into_iter()
-            .chain([("qddot", qddot.len())])
-        {
-            if v != n {
-                return Err(BodyError::Dimension {
-                    what,
-                    got: v,
-                    expected: n,
-                });
-            }
-        }
+        self.check_lengths(&[
+            ("q", q.len()),
+            ("qdot", qdot.len()),
+            ("tau", tau.len()),
+            ("qddot", qddot.len()),
+        ])?;
         let mut mm = [[0.0; MAX_LINKS]; MAX_LINKS];
         let bias = self.bias_and_mass(q, qdot, gravity_g, &mut mm);
         if let Some(mass) = mass {
@@ -411,6 +399,20 @@ impl SerialChain {
             qddot[l.coordinate] = x[k];
         }
         Ok(())
+    }
+
+    /// [`BodyError::Dimension`] for the first input whose length is not
+    /// the chain's.
+    fn check_lengths(&self, inputs: &[(&'static str, usize)]) -> Result<(), BodyError> {
+        let expected = self.links.len();
+        match inputs.iter().find(|(_, got)| *got != expected) {
+            Some(&(what, got)) => Err(BodyError::Dimension {
+                what,
+                got,
+                expected,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// The full matrix into `out` (its first n × n entries) in the free

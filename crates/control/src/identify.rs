@@ -691,9 +691,9 @@ pub struct LsqOptions {
     /// those of the caller's [`PdOptions`], which the returned simulation
     /// and RMSE always use. Default (1e-3, 1e-5) with
     /// [`LsqOptions::fit_method`]'s Rosenbrock-W chains: their angles are
-    /// within 7e-5 rad (0.004°) of the exact ones on the synthetic
-    /// cohort's trials (ROS34PW2's error is ~10 times below its rtol
-    /// here), 2 % of the measurement noise (0.5°, 20 Hz low-pass), so the
+    /// within 7.3e-5 rad (0.004°) of the exact ones on two synthetic
+    /// cohort trials (ROS34PW2's error 14 times below its rtol there),
+    /// under 1 % of the measurement noise's SD (0.5°), so the
     /// fit's minimum is the exact one's to a small fraction of the standard
     /// errors (test
     /// `the_fit_at_its_looser_tolerance_finds_the_tight_fit_parameters`).
