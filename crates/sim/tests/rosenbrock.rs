@@ -300,7 +300,10 @@ fn a_replayed_run_repeats_the_recorded_one() {
     assert!(matches!(e, Err(OdeError::InvalidInput(_))), "{e:?}");
 }
 
-struct Broken;
+/// f fails after t = 0.5; J̃ turns NaN after t = 0.25 if `bad_jacobian`.
+struct Broken {
+    bad_jacobian: bool,
+}
 
 impl OdeSystem for Broken {
     fn dimension(&self) -> usize {
@@ -322,7 +325,11 @@ impl ApproximateJacobian for Broken {
         _y: &[Real],
         j: &mut DMatrix<Real>,
     ) -> Result<(), String> {
-        j[(0, 0)] = if t > 0.25 { Real::NAN } else { 0.0 };
+        j[(0, 0)] = if self.bad_jacobian && t > 0.25 {
+            Real::NAN
+        } else {
+            0.0
+        };
         Ok(())
     }
 }
@@ -330,10 +337,24 @@ impl ApproximateJacobian for Broken {
 #[test]
 fn errors_are_reported_not_panics() {
     let o = OdeOptions::default();
-    let e = integrate_rosenbrock_w(&Broken, &[0.0], &[0.0, 1.0], &o, None);
-    assert!(matches!(e, Err(OdeError::NonFinite { .. })), "{e:?}");
-    let e = integrate_rosenbrock_w(&Broken, &[Real::NAN], &[0.0, 1.0], &o, None);
+    let (f, j) = (
+        Broken {
+            bad_jacobian: false,
+        },
+        Broken { bad_jacobian: true },
+    );
+    let e = integrate_rosenbrock_w(&f, &[0.0], &[0.0, 1.0], &o, None);
+    assert!(
+        matches!(e, Err(OdeError::Derivative { t, .. }) if t > 0.5),
+        "{e:?}"
+    );
+    let e = integrate_rosenbrock_w(&j, &[0.0], &[0.0, 1.0], &o, None);
+    assert!(
+        matches!(e, Err(OdeError::NonFinite { t, .. }) if t > 0.25 && t <= 0.5),
+        "{e:?}"
+    );
+    let e = integrate_rosenbrock_w(&f, &[Real::NAN], &[0.0, 1.0], &o, None);
     assert!(matches!(e, Err(OdeError::InvalidInput(_))), "{e:?}");
-    let e = integrate_rosenbrock_w(&Broken, &[0.0], &[1.0, 0.0], &o, None);
+    let e = integrate_rosenbrock_w(&f, &[0.0], &[1.0, 0.0], &o, None);
     assert!(matches!(e, Err(OdeError::InvalidInput(_))), "{e:?}");
 }
