@@ -624,6 +624,29 @@ impl Problem for AngleFit<'_> {
 /// in a flexion from rest; 10 % more lets the fit reach "never binds").
 const RELATIVE_BOUND_MAX: Real = 1.1;
 
+/// The largest torque bound the fit's starts from the torque regressions
+/// take, relative to the initial PD torque Kᵖ|θᶠ − θ⁰| (not from the
+/// paper; the caller's start is taken as given). A bound that does
+/// not bind (relative ≥ 1) leaves the angles unchanged when it moves: the
+/// fit sees no slope towards a binding one. The torque regressions' bounds
+/// came out at the 1.1 limit for most noisy distal joints (the DIP's
+/// plateau is lost in the noise of its small torque), and their fits
+/// stayed there, while the synthetic cohort's bounds bind (nominally 0.6,
+/// 0.4 and 0.25 of the initial torque at MCP, PIP and DIP). 0.5 is the
+/// descriptor start's own choice. Full cohort (docs/identification.md),
+/// against starts up to 1.1: 564 instead of 494 of 672 joints at the
+/// noise floor, largest RMSE 2.26° instead of 2.54°, 44 s instead of 78 s.
+const TORQUE_START_RELATIVE_BOUND_MAX: Real = 0.5;
+
+/// The fit's smallest shrinking of the LM damping after an accepted step
+/// (digitus-fit's `Options::shrink_floor`): Nielsen's 1/3 instead of
+/// digitus-fit's default 1/10. The digits' fits crawl along curved
+/// valleys where the full Gauss-Newton step is rejected; after a tenfold
+/// shrink the next trial was often rejected again, each rejection a
+/// simulation. Full cohort, against 1/10: 44 s instead of 48 s, largest
+/// RMSE 2.26° instead of 2.64°, 564 joints at the floor against 561.
+const LAMBDA_SHRINK_FLOOR: Real = 1.0 / 3.0;
+
 /// A digit's fit from one start is kept without trying the others when its
 /// cost is at most this many times [`noise_floor`]. Not from the paper: on
 /// the synthetic cohort (docs/identification.md) the fits started at the
@@ -727,7 +750,15 @@ pub struct LsqOptions {
     /// the simulation time of Dormand-Prince at rtol 1e-6 on a cohort
     /// trial).
     pub fit_method: Option<PdMethod>,
-    /// Largest number of Jacobians.
+    /// Accepted LM steps on Broyden's rank-one update of the Jacobian
+    /// between two finite-difference ones (digitus-fit's
+    /// `Options::broyden_updates`; 0: a fresh Jacobian, one simulation
+    /// per parameter, at every step). Default 4. Full cohort, against 0:
+    /// 44 s instead of 53 s, largest RMSE per joint 2.26° instead of
+    /// 3.40°, 564 joints at the noise floor instead of 586
+    /// (docs/identification.md).
+    pub broyden_updates: usize,
+    /// Largest number of finite-difference Jacobians per start.
     pub max_iterations: usize,
     /// Bounds on every parameter as factors of the start: [start/f, start·f].
     pub bound_factor: Real,
@@ -744,6 +775,7 @@ impl Default for LsqOptions {
             central_differences: false,
             replayed_differences: true,
             fit_method: Some(PdMethod::StiffChains),
+            broyden_updates: 4,
             max_iterations: 50,
             bound_factor: 100.0,
             undetermined_relative_error: 1.0,
@@ -760,13 +792,16 @@ impl Default for LsqOptions {
 ///   with passive forces or `PdMethod::WholeSkeleton`), each fitted alone:
 ///   its residuals depend on its own parameters only.
 /// * Starts: `start` (e.g. [`descriptor_estimate`] or the paper's
-///   search), then the [`torque_estimate`]s without and with low-pass; a
-///   fit from each, the one of lowest cost kept, the later starts skipped
+///   search) and the [`torque_estimate`]s without and with low-pass, their
+///   bounds at most half the initial PD torque (a bound that does not bind
+///   has no slope for the fit to follow); a fit from each in the order of
+///   their costs, the one of lowest cost kept, the later starts skipped
 ///   once a fit's cost is within 8 times the noise floor (the variance of
 ///   the settled last fifth of each joint's samples: at the truth's minimum
 ///   then, no other start does better).
 /// * Jacobian: forward differences in the variables, each simulated on the
-///   steps of the nominal simulation ([`LsqOptions::replayed_differences`]).
+///   steps of the nominal simulation ([`LsqOptions::replayed_differences`]),
+///   Broyden-updated between them ([`LsqOptions::broyden_updates`]).
 /// * Variables per joint: log Kᵖ, log Kᵈ and log(Mᵐᵃˣ/(Kᵖ|θᶠ − θ⁰|)),
 ///   within a factor f of `start` and the last below log 1.1: above the
 ///   initial PD torque the bound never binds in a flexion from rest, a
@@ -893,31 +928,51 @@ fn fit_chain(
         gradient_tolerance: 1e-14,
         step_tolerance: 1e-10,
         cost_tolerance: 1e-14,
+        shrink_floor: LAMBDA_SHRINK_FLOOR,
+        broyden_updates: options.broyden_updates,
     };
     // a fit from each start (the given one, then the torque regressions
-    // unfiltered and filtered, within the bounds), the one of lowest cost
-    // kept: the fit is local, and from the start of lowest cost alone the
-    // full synthetic cohort (docs/identification.md) ended in local minima
-    // up to 32° RMSE per joint (median 0.94°); from all three, largest 3.8°
-    // (median 0.43°). A fit within ACCEPT_FLOOR_FACTOR of the noise floor
-    // ends the search: it is at the truth's minimum, no start does better.
-    // (noise-free data: the floor is the fit's own integration error,
-    // rtol per radian at every residual)
+    // unfiltered and filtered, within the bounds, theirs binding at most
+    // at TORQUE_START_RELATIVE_BOUND_MAX), in the order of their costs, the
+    // fit of lowest cost kept: the fit is local, and from the start of
+    // lowest cost alone the full synthetic cohort (docs/identification.md)
+    // ended in local minima up to 32° RMSE per joint (median 0.94°). A fit
+    // within ACCEPT_FLOOR_FACTOR of the noise floor ends the search: it is
+    // at the truth's minimum, no start does better; the order by cost
+    // reaches it sooner (full cohort: 44 s instead of 63 s, 564 joints at
+    // the floor against 590, largest RMSE 2.26° either way). (noise-free
+    // data: the floor is the fit's own integration error, rtol per radian
+    // at every residual)
     let integration = problem.n_residuals() as Real * pd.relative_tolerance.powi(2);
     let accept = noise_floor(measured).map(|f| ACCEPT_FLOOR_FACTOR * f.max(integration));
-    let mut fit: Option<digitus_fit::Fit> = None;
-    let mut failure = None;
+    let mut starts = Vec::with_capacity(3);
+    let mut r = vec![0.0; problem.n_residuals()];
     for filter in [None, Some(false), Some(true)] {
         let candidate = match filter {
             None => start.to_vec(),
             Some(filter) => torque_regression(model, measured, base, pd, filter)?,
         };
-        let x: Vec<Real> = problem
+        let mut x: Vec<Real> = problem
             .variables(&candidate)
             .iter()
             .zip(lower.iter().zip(&upper))
             .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
             .collect();
+        if filter.is_some() {
+            for k in 0..measured.names.len() {
+                x[3 * k + 2] = x[3 * k + 2].min(TORQUE_START_RELATIVE_BOUND_MAX.ln());
+            }
+        }
+        // a start that cannot be simulated goes last (its fit then fails)
+        let cost = problem
+            .residuals(&x, &mut r)
+            .map_or(Real::INFINITY, |_| r.iter().map(|v| v * v).sum());
+        starts.push((cost, x));
+    }
+    starts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut fit: Option<digitus_fit::Fit> = None;
+    let mut failure = None;
+    for (_, x) in starts {
         match levenberg_marquardt(
             &problem,
             &x,

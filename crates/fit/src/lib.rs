@@ -9,12 +9,23 @@
 //! by a QR factorisation (faer), which never forms JᵀJ. The trial point is
 //! projected onto the box and accepted when the actual decrease of the cost
 //! is a fair share of the decrease the linear model predicts (gain ratio
-//! ρ > 10⁻³); λ then shrinks by max(1/10, 1 − (2ρ − 1)³), otherwise it
+//! ρ > 10⁻³); λ then shrinks by max(f, 1 − (2ρ − 1)³), otherwise it
 //! grows by a doubling factor (Nielsen 1999, as in Madsen, Nielsen &
 //! Tingleff 2004, "Methods for non-linear least squares problems", §3.2,
-//! whose floor is 1/3; 1/10 recovers faster after early rejections). D
+//! whose floor f is 1/3; the default 1/10 recovers faster after early
+//! rejections, [`Options::shrink_floor`]). D
 //! holds the column norms of J (Moré 1978), so the method is invariant to
 //! the parameters' units; λ starts at 0.1 (relative to D²).
+//!
+//! A Jacobian that costs many residual evaluations (finite differences of
+//! a simulation) can be updated instead of recomputed after an accepted
+//! step, by Broyden's (1965) rank-one secant update
+//! J ← J + (Δr − J δ) δᵀ/δᵀδ, for [`Options::broyden_updates`] steps
+//! between two fresh ones, as levmar's finite-difference driver does
+//! (Lourakis 2004). An updated Jacobian is replaced by a fresh one at the
+//! current point before a step is rejected and before any convergence
+//! test stops the fit, so the solution and its standard errors rest on a
+//! fresh Jacobian.
 //!
 //! The result carries each parameter's standard error from the Jacobian at
 //! the solution, σᵢ = √(s² [(JᵀJ)⁻¹]ᵢᵢ) with s² = ‖r‖²/(m − n).
@@ -53,7 +64,7 @@ pub trait Problem {
 /// Settings of a fit.
 #[derive(Clone, Debug)]
 pub struct Options {
-    /// Largest number of Jacobian evaluations.
+    /// Largest number of fresh Jacobian evaluations.
     pub max_iterations: usize,
     /// Stop when the largest projected gradient component of ½‖r‖² is
     /// below this (in the residuals' units squared per parameter unit, after
@@ -65,6 +76,14 @@ pub struct Options {
     /// Stop when an accepted step lowers the cost, or the linear model
     /// predicts it would lower it, by less than this fraction.
     pub cost_tolerance: Real,
+    /// The smallest factor by which λ shrinks after an accepted step
+    /// (default 1/10; Nielsen's own 1/3 keeps λ nearer the last accepted
+    /// value, fewer rejections in a long curved valley).
+    pub shrink_floor: Real,
+    /// Accepted steps whose Jacobian is Broyden's rank-one update of the
+    /// last instead of a fresh one, between two fresh ones (default 0:
+    /// always fresh); see the module documentation.
+    pub broyden_updates: usize,
 }
 
 impl Default for Options {
@@ -74,6 +93,8 @@ impl Default for Options {
             gradient_tolerance: 1e-12,
             step_tolerance: 1e-12,
             cost_tolerance: 1e-12,
+            shrink_floor: 0.1,
+            broyden_updates: 0,
         }
     }
 }
@@ -110,8 +131,11 @@ pub struct Fit {
     pub initial_sum_of_squares: Real,
     /// ‖r‖² at the solution.
     pub sum_of_squares: Real,
-    /// Jacobian evaluations.
+    /// Iterations: the start and each accepted step.
     pub iterations: usize,
+    /// Fresh Jacobian evaluations (the iterations when
+    /// [`Options::broyden_updates`] is 0).
+    pub jacobians: usize,
     /// Residual evaluations.
     pub evaluations: usize,
     /// Why it stopped.
@@ -200,7 +224,20 @@ pub fn levenberg_marquardt(
     let mut iterations = 1;
     // J δ row by row (a buffer kept across steps)
     let mut j_step = vec![0.0; m];
-    'outer: while iterations <= options.max_iterations {
+    // updates since the last fresh Jacobian; a fresh one at p when the
+    // current is an update (true: evaluated)
+    let updated = std::cell::Cell::new(0);
+    let jacobians = std::cell::Cell::new(1);
+    let refresh = |p: &[Real], r: &mut [Real], j: &mut Mat<Real>| -> Result<bool, FitError> {
+        if updated.get() == 0 {
+            return Ok(false);
+        }
+        evaluate(p, r, Some(j))?;
+        updated.set(0);
+        jacobians.set(jacobians.get() + 1);
+        Ok(true)
+    };
+    'outer: while jacobians.get() <= options.max_iterations {
         if !(0..n).all(|k| j.col_as_slice(k).iter().all(|x| x.is_finite())) {
             return Err(FitError::NonFinite(p.clone()));
         }
@@ -228,6 +265,9 @@ pub fn levenberg_marquardt(
             .map(|&k| grad[k].abs() / d[k])
             .fold(0.0, Real::max);
         if pg <= options.gradient_tolerance * cost.sqrt().max(Real::MIN_POSITIVE) {
+            if refresh(&p, &mut r, &mut j)? {
+                continue 'outer;
+            }
             stop = Stop::Gradient;
             break;
         }
@@ -272,6 +312,9 @@ pub fn levenberg_marquardt(
             });
             // the linear model promises no worthwhile decrease: converged
             if predicted.abs() <= options.cost_tolerance * cost {
+                if refresh(&p, &mut r, &mut j)? {
+                    continue 'outer;
+                }
                 stop = Stop::Cost;
                 break 'outer;
             }
@@ -292,27 +335,48 @@ pub fn levenberg_marquardt(
                 -1.0
             };
             if rho > 1e-3 {
-                if costly {
-                    evaluate(&trial, &mut r_trial, Some(&mut j_trial))?;
+                if updated.get() < options.broyden_updates {
+                    // J += (Δr − J δ) δᵀ / δᵀδ (Broyden 1965): the secant
+                    // condition J δ = Δr along the step taken
+                    let dd: Real = step.iter().map(|x| x * x).sum();
+                    for k in 0..n {
+                        let w = step[k] / dd;
+                        if w == 0.0 {
+                            continue;
+                        }
+                        for (i, x) in j.col_as_slice_mut(k).iter_mut().enumerate() {
+                            *x += (r_trial[i] - r[i] - j_step[i]) * w;
+                        }
+                    }
+                    updated.set(updated.get() + 1);
+                } else {
+                    if costly {
+                        evaluate(&trial, &mut r_trial, Some(&mut j_trial))?;
+                    }
+                    std::mem::swap(&mut j, &mut j_trial);
+                    updated.set(0);
+                    jacobians.set(jacobians.get() + 1);
                 }
                 let decrease = cost - trial_cost;
                 p.copy_from_slice(&trial);
                 iterations += 1;
                 r.copy_from_slice(&r_trial);
-                std::mem::swap(&mut j, &mut j_trial);
                 let old = cost;
                 cost = trial_cost;
-                lambda *= (0.1_f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                lambda *= options.shrink_floor.max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
-                if small_step {
-                    stop = Stop::Step;
-                    break 'outer;
-                }
-                if decrease <= options.cost_tolerance * old {
-                    stop = Stop::Cost;
+                if small_step || decrease <= options.cost_tolerance * old {
+                    if refresh(&p, &mut r, &mut j)? {
+                        continue 'outer;
+                    }
+                    stop = if small_step { Stop::Step } else { Stop::Cost };
                     break 'outer;
                 }
                 break;
+            }
+            // a rejected step on an updated Jacobian: first a fresh one
+            if refresh(&p, &mut r, &mut j)? {
+                continue 'outer;
             }
             if small_step {
                 stop = Stop::Step;
@@ -336,6 +400,7 @@ pub fn levenberg_marquardt(
         initial_sum_of_squares: initial,
         sum_of_squares: cost,
         iterations,
+        jacobians: jacobians.get(),
         evaluations,
         stop,
     })
@@ -443,6 +508,88 @@ mod tests {
             assert!((p - e).abs() < 1e-9, "{:?}", fit.parameters);
         }
         assert!(fit.sum_of_squares < 1e-20);
+    }
+
+    /// The decay of [`decay`] with its Jacobian by forward differences, as
+    /// a simulation's: costly, each column a residual evaluation.
+    struct CostlyDecay {
+        decay: Decay,
+        residuals: std::cell::Cell<usize>,
+    }
+
+    impl Problem for CostlyDecay {
+        fn n_parameters(&self) -> usize {
+            3
+        }
+        fn n_residuals(&self) -> usize {
+            self.decay.t.len()
+        }
+        fn costly_jacobian(&self) -> bool {
+            true
+        }
+        fn evaluate(
+            &self,
+            p: &[Real],
+            r: &mut [Real],
+            j: Option<&mut Mat<Real>>,
+        ) -> Result<(), String> {
+            self.residuals.set(self.residuals.get() + 1);
+            self.decay.evaluate(p, r, None)?;
+            if let Some(j) = j {
+                let h = 1e-7;
+                let mut plus = vec![0.0; r.len()];
+                for c in 0..3 {
+                    let mut q = p.to_vec();
+                    q[c] += h;
+                    self.residuals.set(self.residuals.get() + 1);
+                    self.decay.evaluate(&q, &mut plus, None)?;
+                    for i in 0..r.len() {
+                        j[(i, c)] = (plus[i] - r[i]) / h;
+                    }
+                }
+            }
+            Ok(())
+        }
+    }
+
+    /// Broyden's updates reach the generating parameters as the fresh
+    /// Jacobians do, on fewer residual evaluations, and the fit ends on a
+    /// fresh Jacobian.
+    #[test]
+    fn broyden_updates_find_the_minimum_on_fewer_evaluations() {
+        let inf = Real::INFINITY;
+        let run = |updates: usize| {
+            let problem = CostlyDecay {
+                decay: decay(),
+                residuals: std::cell::Cell::new(0),
+            };
+            let options = Options {
+                broyden_updates: updates,
+                ..Options::default()
+            };
+            let fit =
+                levenberg_marquardt(&problem, &[1.0, 0.2, 0.0], &[-inf; 3], &[inf; 3], &options)
+                    .unwrap_or_else(|e| panic!("{e}"));
+            (fit, problem.residuals.get())
+        };
+        let (fresh, fresh_cost) = run(0);
+        let (updated, updated_cost) = run(5);
+        for fit in [&fresh, &updated] {
+            assert!(fit.stop.converged(), "{:?}", fit.stop);
+            for (p, e) in fit.parameters.iter().zip([2.5, 1.3, 0.4]) {
+                assert!((p - e).abs() < 1e-7, "{:?}", fit.parameters);
+            }
+        }
+        assert_eq!(fresh.jacobians, fresh.iterations);
+        assert!(updated.jacobians < updated.iterations, "{updated:?}");
+        assert!(
+            updated_cost < fresh_cost,
+            "{updated_cost} vs {fresh_cost} evaluations"
+        );
+        // the standard errors come from the fresh Jacobian at the solution
+        for (a, b) in updated.standard_errors.iter().zip(&fresh.standard_errors) {
+            assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-12, "{a} vs {b}");
+        }
     }
 
     /// A bound that excludes the unconstrained optimum: the fit stops on
