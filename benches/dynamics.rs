@@ -9,7 +9,9 @@
 //! One digit (MCP, PIP, DIP flexion of the index, every other coordinate
 //! held): the accelerations by its `SerialChain` (the PD grasp's
 //! right-hand side, issue 10) against the tree's allocation-free
-//! `forward_dynamics_into` with the other coordinates prescribed.
+//! `forward_dynamics_into` with the other coordinates prescribed; at a
+//! random posture (its MCP abducted: the general chain) and with the held
+//! coordinates at their defaults (parallel hinges: the planar chain).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use digitus_model::hand;
@@ -97,6 +99,23 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             chain
                 .forward_dynamics(black_box(&qd), black_box(&ud), &td, &g, &mut out)
+                .unwrap_or_else(|e| panic!("{e}"));
+            black_box(out)
+        })
+    });
+    // the same digit with its MCP abduction (and every other held
+    // coordinate) at the default posture: its hinges are parallel, the
+    // chain runs in its plane
+    let mut q_flat = s.default_q();
+    for (k, c) in digit.iter().enumerate() {
+        q_flat[c.index()] = qd[k];
+    }
+    let flat = s
+        .serial_chain(&q_flat, &digit)
+        .unwrap_or_else(|| panic!("the index is a chain"));
+    c.bench_function("digit/serial_chain_planar", |b| {
+        b.iter(|| {
+            flat.forward_dynamics(black_box(&qd), black_box(&ud), &td, &g, &mut out)
                 .unwrap_or_else(|e| panic!("{e}"));
             black_box(out)
         })
