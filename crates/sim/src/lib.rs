@@ -18,6 +18,7 @@
 #![warn(missing_docs)]
 
 pub mod explicit;
+mod iteration;
 pub mod ode;
 pub mod protocol;
 pub mod rosenbrock;

@@ -79,7 +79,8 @@
 //!   evaluations. It is kept across steps and recomputed only
 //!   when Newton converged slowly in the last step (θ > 0.2), or failed with
 //!   a Jacobian from an earlier point.
-//! * **LU** of `I − hγJ` (nalgebra, partial pivoting): kept while h is
+//! * **LU** of `I − hγJ` (partial pivoting, in buffers kept across
+//!   steps; the crate's `iteration` module): kept while h is
 //!   unchanged. The step-size controller keeps h when it would grow it by
 //!   less than 20 % (RADAU5's `quot2 = 1.2`), so steady stretches reuse one
 //!   factorisation.
@@ -140,8 +141,9 @@
 //! (e.g. at a blow-up, where every step fails until h ≤ 16 ε |t|) and too
 //! many steps are [`OdeError`]s naming the time.
 
+use crate::iteration::IterationMatrix;
 use digitus_math::Real;
-use nalgebra::{DMatrix, DVector, Dyn, LU};
+use nalgebra::{DMatrix, DVector};
 
 /// A system `dy/dt = f(t, y)` of fixed dimension.
 pub trait OdeSystem {
@@ -396,7 +398,7 @@ pub fn integrate(
         stats: Stats::default(),
         min_increment: options.min_jacobian_increment,
         jacobian: DMatrix::zeros(n, n),
-        lu: None,
+        iteration: IterationMatrix::new(n),
     };
     solver.run(y0, times, options, progress)
 }
@@ -504,8 +506,8 @@ struct Solver<'a> {
     stats: Stats,
     min_increment: Real,
     jacobian: DMatrix<Real>,
-    /// LU of I − hγJ and the h it was made for.
-    lu: Option<(LU<Real, Dyn, Dyn>, Real)>,
+    /// LU of I − hγJ (for the hγ it records).
+    iteration: IterationMatrix,
 }
 
 impl Solver<'_> {
@@ -555,12 +557,9 @@ impl Solver<'_> {
                 self.finite_difference_jacobian(t, h, &y)?;
                 jacobian_current = true;
                 need_jacobian = false;
-                self.lu = None;
+                self.iteration.clear();
             }
-            let factorised = match &self.lu {
-                Some((_, h_lu)) if *h_lu == h => true,
-                _ => self.factorise(h),
-            };
+            let factorised = self.iteration.scale() == Some(h * GAMMA) || self.factorise(h);
             let attempt = if factorised {
                 self.step(t, h, &y, &f)?
             } else {
@@ -712,18 +711,7 @@ impl Solver<'_> {
     /// LU of I − hγJ; false if it is singular.
     fn factorise(&mut self, h: Real) -> bool {
         self.stats.factorisations += 1;
-        let mut m = -(h * GAMMA) * &self.jacobian;
-        for i in 0..self.n {
-            m[(i, i)] += 1.0;
-        }
-        let lu = m.lu();
-        if lu.is_invertible() {
-            self.lu = Some((lu, h));
-            true
-        } else {
-            self.lu = None;
-            false
-        }
+        self.iteration.factorise(&self.jacobian, h * GAMMA)
     }
 
     /// One step attempt from (t, y) with f = f(t, y) and the LU for h.
@@ -763,10 +751,7 @@ impl Solver<'_> {
                 self.stats.newton_iterations += 1;
                 // residual ψ + hγ f(Y) − Y, solved in place into Δ
                 let mut delta = &psi + fy * hg - &y_stage;
-                let solved = match &self.lu {
-                    Some((lu, _)) => lu.solve_mut(&mut delta),
-                    None => false,
-                };
+                let solved = self.iteration.solve(delta.as_mut_slice());
                 if !solved {
                     return Ok(Attempt::NewtonFailed);
                 }

@@ -44,6 +44,7 @@
 //! point), one of J̃ and the LU factorisation of I − hγJ̃ (n × n); a
 //! rejected one three evaluations and a factorisation (J̃ is kept).
 
+use crate::iteration::IterationMatrix;
 use crate::ode::{
     OdeError, OdeOptions, OdeSystem, PiController, Solution, Stats, Step, error_weights_into,
     next_step, starting_step, step_end,
@@ -208,6 +209,7 @@ pub fn integrate_rosenbrock_w(
     }
     .min(options.max_step);
     let mut jacobian = DMatrix::zeros(n, n);
+    let mut iteration = IterationMatrix::new(n);
     let mut jacobian_at = None;
     let mut k: Vec<DVector<Real>> = vec![DVector::zeros(n); STAGES];
     let (mut yi, mut fi, mut coupled) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(n));
@@ -239,7 +241,7 @@ pub fn integrate_rosenbrock_w(
             }
             jacobian_at = Some(t);
         }
-        let lu = (DMatrix::identity(n, n) - &jacobian * (h * GAMMA)).lu();
+        let factorised = iteration.factorise(&jacobian, h * GAMMA);
         stats.factorisations += 1;
         let mut solved = true;
         for i in 0..STAGES {
@@ -263,7 +265,9 @@ pub fn integrate_rosenbrock_w(
             let ki = &mut k[i];
             ki.gemv(h, &jacobian, &coupled, 0.0);
             ki.axpy(h, &fi, 1.0);
-            if !lu.solve_mut(ki) || ki.iter().any(|v| !v.is_finite()) {
+            if !(factorised && iteration.solve(ki.as_mut_slice()))
+                || ki.iter().any(|v| !v.is_finite())
+            {
                 solved = false;
                 break;
             }
