@@ -553,14 +553,16 @@ mod tests {
     }
 
     /// Broyden's updates reach the generating parameters as the fresh
-    /// Jacobians do, on fewer residual evaluations, and the fit ends on a
-    /// fresh Jacobian.
+    /// Jacobians do, on fewer residual evaluations; on noisy data both
+    /// reach the same minimum and, the updated fit ending on a fresh
+    /// Jacobian, the same standard errors (to the finite differences' own
+    /// variation between the two nearby solutions).
     #[test]
     fn broyden_updates_find_the_minimum_on_fewer_evaluations() {
         let inf = Real::INFINITY;
-        let run = |updates: usize| {
+        let run = |decay: Decay, updates: usize| {
             let problem = CostlyDecay {
-                decay: decay(),
+                decay,
                 residuals: std::cell::Cell::new(0),
             };
             let options = Options {
@@ -572,8 +574,8 @@ mod tests {
                     .unwrap_or_else(|e| panic!("{e}"));
             (fit, problem.residuals.get())
         };
-        let (fresh, fresh_cost) = run(0);
-        let (updated, updated_cost) = run(5);
+        let (fresh, fresh_cost) = run(decay(), 0);
+        let (updated, updated_cost) = run(decay(), 5);
         for fit in [&fresh, &updated] {
             assert!(fit.stop.converged(), "{:?}", fit.stop);
             for (p, e) in fit.parameters.iter().zip([2.5, 1.3, 0.4]) {
@@ -586,9 +588,25 @@ mod tests {
             updated_cost < fresh_cost,
             "{updated_cost} vs {fresh_cost} evaluations"
         );
-        // the standard errors come from the fresh Jacobian at the solution
+        // ±0.02 alternating on the data: a minimum off the generating
+        // parameters, standard errors of order 1e-2
+        let noisy = || {
+            let mut d = decay();
+            for (i, y) in d.y.iter_mut().enumerate() {
+                *y += if i % 2 == 0 { 0.02 } else { -0.02 };
+            }
+            d
+        };
+        let (fresh, _) = run(noisy(), 0);
+        let (updated, _) = run(noisy(), 5);
+        assert!(updated.jacobians < updated.iterations, "{updated:?}");
+        for (a, b) in updated.parameters.iter().zip(&fresh.parameters) {
+            assert!((a - b).abs() < 1e-7, "{a} vs {b}");
+        }
         for (a, b) in updated.standard_errors.iter().zip(&fresh.standard_errors) {
-            assert!((a - b).abs() <= 1e-3 * b.abs() + 1e-12, "{a} vs {b}");
+            assert!(*b > 1e-4, "{b}");
+            // 1e-9 measured; an updated Jacobian at the end gave 2-4e-7
+            assert!((a - b).abs() <= 1e-8 * b, "{a} vs {b}");
         }
     }
 
