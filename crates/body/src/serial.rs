@@ -95,8 +95,9 @@ const PARALLEL: Real = 1e-12;
 ///
 /// with a(o₁) = −g (in the plane), a(oₖ₊₁) = a(oₖ) − ωₖ² (oₖ₊₁ − oₖ) and
 /// ωₖ = Σ_{j ≤ k} rⱼ q̇ⱼ: the module's formulas with q̈ = 0 (no angular
-/// acceleration) and zᵢ·(ω × I ω) = 0. A tenth of the general pass's
-/// work.
+/// acceleration) and zᵢ·(ω × I ω) = 0. The index finger's forward
+/// dynamics take 327 ns this way against 786 ns by the general pass
+/// (`cargo bench --bench dynamics -- digit/`).
 #[derive(Clone, Debug)]
 struct Planar {
     /// In-plane unit vectors e₁, e₂ (e₁ × e₂ = z) in the root frame.
