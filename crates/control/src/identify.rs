@@ -654,6 +654,22 @@ const LAMBDA_SHRINK_FLOOR: Real = 1.0 / 3.0;
 /// noisy samples add offsets the settled tail's variance does not see),
 /// the local minima the other starts fall into at 9-180 times.
 const ACCEPT_FLOOR_FACTOR: Real = 8.0;
+/// A digit's fit stops when a step lowers the cost, or the linear model
+/// promises to lower it, by less than this share of the residual variance
+/// s² = cost/(m − n) (digitus-fit's `cost_tolerance` = this/(m − n)). Not
+/// from the paper: a parameter k standard errors from the minimum raises
+/// the cost by k² s², so the fit stops within about 0.1 standard error of
+/// it. The earlier 1e-14 (relative) went on into the integration's own
+/// noise (the cost moving by 1e-5 relative from step to step at rtol 1e-3):
+/// on 8 cohort trials, 4,086 instead of 6,437 simulations for the same
+/// costs to four digits.
+const STATIONARY_VARIANCE_SHARE: Real = 0.01;
+/// Two starts whose fits end at costs within this fraction of each other
+/// have found one minimum: the remaining start is skipped. Not from the
+/// paper: the cost tolerance above leaves the fits of one minimum within
+/// about 1e-4 of each other (2e-5 measured on a cohort digit), distinct
+/// minima differ by far more.
+const SAME_MINIMUM: Real = 1e-3;
 /// The share of a trial's samples at its end taken as settled (the grip
 /// held) by [`noise_floor`]; seed 000's trials end on the grip.
 const SETTLED_TAIL: Real = 0.2;
@@ -798,7 +814,10 @@ impl Default for LsqOptions {
 ///   their costs, the one of lowest cost kept, the later starts skipped
 ///   once a fit's cost is within 8 times the noise floor (the variance of
 ///   the settled last fifth of each joint's samples: at the truth's minimum
-///   then, no other start does better).
+///   then, no other start does better) or two fits have ended at one cost
+///   (within 0.1 %: one minimum).
+/// * Each fit stops when a step gains less than 1 % of the residual
+///   variance s² (within about 0.1 standard error of the minimum).
 /// * Jacobian: forward differences in the variables, each simulated on the
 ///   steps of the nominal simulation ([`LsqOptions::replayed_differences`]),
 ///   Broyden-updated between them ([`LsqOptions::broyden_updates`]).
@@ -807,8 +826,9 @@ impl Default for LsqOptions {
 ///   initial PD torque the bound never binds in a flexion from rest, a
 ///   flat direction where the noisy fits stopped with the plain logarithm.
 ///
-/// Standard errors come from a fresh Jacobian in log Kᵖ, log Kᵈ, log Mᵐᵃˣ
-/// at the solution (digitus-fit's σᵢ = √(s² [(JᵀJ)⁻¹]ᵢᵢ)), mapped back to
+/// Standard errors come from the fit's fresh Jacobian at the solution,
+/// taken to log Kᵖ, log Kᵈ, log Mᵐᵃˣ by the chain rule
+/// (digitus-fit's σᵢ = √(s² [(JᵀJ)⁻¹]ᵢᵢ)), mapped back to
 /// the parameters (σ_p = p σ_log p); a parameter whose relative error
 /// exceeds the option (or is infinite: an Mᵐᵃˣ never reached leaves the
 /// angles unchanged) is reported undetermined.
@@ -923,11 +943,12 @@ fn fit_chain(
         upper[i] = RELATIVE_BOUND_MAX.ln();
         lower[i] = lower[i].min(upper[i] - width);
     }
+    let (n, m) = (problem.n_parameters(), problem.n_residuals());
     let fit_options = |iterations: usize| Options {
         max_iterations: iterations,
         gradient_tolerance: 1e-14,
         step_tolerance: 1e-10,
-        cost_tolerance: 1e-14,
+        cost_tolerance: STATIONARY_VARIANCE_SHARE / (m - n).max(1) as Real,
         shrink_floor: LAMBDA_SHRINK_FLOOR,
         broyden_updates: options.broyden_updates,
     };
@@ -972,27 +993,31 @@ fn fit_chain(
     starts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut fit: Option<digitus_fit::Fit> = None;
     let mut failure = None;
+    // the costs the fits ended at
+    let mut ends = Vec::with_capacity(3);
     for (_, x) in starts {
-        match levenberg_marquardt(
+        let res = levenberg_marquardt(
             &problem,
             &x,
             &lower,
             &upper,
             &fit_options(options.max_iterations),
-        ) {
+        );
+        let mut agreed = false;
+        match res {
             Ok(f) => {
-                if fit
-                    .as_ref()
-                    .is_none_or(|b| f.sum_of_squares < b.sum_of_squares)
-                {
+                let cost = f.sum_of_squares;
+                agreed = ends
+                    .iter()
+                    .any(|e: &Real| (cost - e).abs() <= SAME_MINIMUM * e);
+                ends.push(cost);
+                if fit.as_ref().is_none_or(|b| cost < b.sum_of_squares) {
                     fit = Some(f);
                 }
             }
             Err(e) => failure = Some(e),
         }
-        if let (Some(f), Some(a)) = (&fit, accept)
-            && f.sum_of_squares <= a
-        {
+        if agreed || matches!((&fit, accept), (Some(f), Some(a)) if f.sum_of_squares <= a) {
             break;
         }
     }
@@ -1001,15 +1026,17 @@ fn fit_chain(
     })?;
     let iterations = fit.iterations;
     let p = problem.parameters(&fit.parameters);
-    // standard errors at the solution (fresh Jacobian, in log-parameters)
-    problem.relative_bound = false;
-    let (n, m) = (problem.n_parameters(), problem.n_residuals());
-    let mut r = vec![0.0; m];
-    let mut j = Mat::<Real>::zeros(m, n);
-    problem
-        .evaluate(&problem.variables(&p), &mut r, Some(&mut j))
-        .map_err(ControlError::Simulation)?;
-    let ss: Real = r.iter().map(|x| x * x).sum();
+    // standard errors at the solution in log Kᵖ, log Kᵈ, log Mᵐᵃˣ, from
+    // the fit's own fresh Jacobian in its variables: with
+    // x₃ = log Mᵐᵃˣ − log Kᵖ − log|θᶠ − θ⁰|, ∂r/∂log Kᵖ = ∂r/∂x₁ − ∂r/∂x₃
+    // and ∂r/∂log Mᵐᵃˣ = ∂r/∂x₃
+    let mut j = fit.jacobian;
+    for k in 0..measured.names.len() {
+        for i in 0..m {
+            j[(i, 3 * k)] -= j[(i, 3 * k + 2)];
+        }
+    }
+    let ss = fit.sum_of_squares;
     // a column the residuals do not depend on (an Mᵐᵃˣ never reached) is
     // undetermined; the others' errors come from the remaining columns
     // (a zero column would spoil the whole of (JᵀJ)⁻¹)

@@ -142,6 +142,8 @@ pub struct Fit {
     pub stop: Stop,
     /// Parameters that ended on a bound.
     pub at_bound: Vec<bool>,
+    /// The Jacobian ∂r/∂p at the solution (a fresh one, never an update).
+    pub jacobian: Mat<Real>,
 }
 
 /// Errors of a fit.
@@ -224,6 +226,7 @@ pub fn levenberg_marquardt(
     let mut iterations = 1;
     // J δ row by row (a buffer kept across steps)
     let mut j_step = vec![0.0; m];
+    let mut d: Vec<Real> = vec![0.0; n];
     // updates since the last fresh Jacobian; a fresh one at p when the
     // current is an update (true: evaluated)
     let updated = std::cell::Cell::new(0);
@@ -241,8 +244,9 @@ pub fn levenberg_marquardt(
         if !(0..n).all(|k| j.col_as_slice(k).iter().all(|x| x.is_finite())) {
             return Err(FitError::NonFinite(p.clone()));
         }
-        // scaling D (column norms, kept from shrinking) and gradient Jᵀr
-        let mut d = vec![0.0; n];
+        // scaling D: the column norms, kept from shrinking (Moré 1978,
+        // MINPACK's lmder), a column zero from the start at the largest
+        // norm; and the gradient Jᵀr
         let mut grad = vec![0.0; n];
         for k in 0..n {
             let (mut s, mut g) = (0.0, 0.0);
@@ -251,7 +255,13 @@ pub fn levenberg_marquardt(
                 g += x * ri;
             }
             grad[k] = g;
-            d[k] = s.sqrt().max(Real::MIN_POSITIVE);
+            d[k] = d[k].max(s.sqrt());
+        }
+        let largest = d.iter().copied().fold(0.0, Real::max);
+        for x in &mut d {
+            if *x == 0.0 {
+                *x = if largest > 0.0 { largest } else { 1.0 };
+            }
         }
         // active set: a parameter on a bound whose descent direction
         // points out of the box is held there for this step
@@ -390,6 +400,11 @@ pub fn levenberg_marquardt(
             }
         }
     }
+    // out of iterations on an updated Jacobian: a fresh one for the
+    // standard errors
+    if stop == Stop::Iterations {
+        refresh(&p, &mut r, &mut j)?;
+    }
     let standard_errors = standard_errors(&j, cost, m, n);
     Ok(Fit {
         at_bound: (0..n)
@@ -403,6 +418,7 @@ pub fn levenberg_marquardt(
         jacobians: jacobians.get(),
         evaluations,
         stop,
+        jacobian: j,
     })
 }
 
@@ -605,9 +621,71 @@ mod tests {
         }
         for (a, b) in updated.standard_errors.iter().zip(&fresh.standard_errors) {
             assert!(*b > 1e-4, "{b}");
-            // 1e-9 measured; an updated Jacobian at the end gave 2-4e-7
-            assert!((a - b).abs() <= 1e-8 * b, "{a} vs {b}");
+            // 1.4e-8 measured (1e-9 before D was kept from shrinking); an
+            // updated Jacobian at the end gave 2-4e-7
+            assert!((a - b).abs() <= 5e-8 * b, "{a} vs {b}");
         }
+    }
+
+    /// The decay plus a parameter b that acts only below 0.5, as a torque
+    /// bound that binds only when low: r += 3 t max(0, 0.5 − b).
+    struct Switched(Decay);
+
+    impl Problem for Switched {
+        fn n_parameters(&self) -> usize {
+            4
+        }
+        fn n_residuals(&self) -> usize {
+            self.0.t.len()
+        }
+        fn evaluate(
+            &self,
+            p: &[Real],
+            r: &mut [Real],
+            j: Option<&mut Mat<Real>>,
+        ) -> Result<(), String> {
+            let mut j3 = Mat::<Real>::zeros(r.len(), 3);
+            let want = j.is_some();
+            self.0.evaluate(&p[..3], r, want.then_some(&mut j3))?;
+            let active = p[3] < 0.5;
+            for (ri, t) in r.iter_mut().zip(&self.0.t) {
+                *ri += 3.0 * t * (0.5 - p[3]).max(0.0);
+            }
+            if let Some(j) = j {
+                for (i, t) in self.0.t.iter().enumerate() {
+                    for c in 0..3 {
+                        j[(i, c)] = j3[(i, c)];
+                    }
+                    j[(i, 3)] = if active { -3.0 * t } else { 0.0 };
+                }
+            }
+            Ok(())
+        }
+    }
+
+    /// A parameter whose column is zero at the start (b above its switch)
+    /// is not moved by the steps: the scaling D holds it (a zero column
+    /// takes the largest norm) instead of letting the damping vanish on
+    /// it. With D at the zero norm itself (the earlier code) the steps
+    /// threw b to a bound and the fit crawled: after 100 Jacobians and 295
+    /// evaluations the decay's parameters were still 5e-4 off.
+    #[test]
+    fn a_parameter_without_slope_is_left_where_it_is() {
+        let inf = Real::INFINITY;
+        let fit = levenberg_marquardt(
+            &Switched(decay()),
+            &[1.0, 0.2, 0.0, 1.0],
+            &[-inf, -inf, -inf, 0.0],
+            &[inf, inf, inf, 1.1],
+            &Options::default(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert!(fit.stop.converged(), "{:?}", fit.stop);
+        for (p, e) in fit.parameters.iter().zip([2.5, 1.3, 0.4, 1.0]) {
+            assert!((p - e).abs() < 1e-9, "{:?}", fit.parameters);
+        }
+        assert!(fit.standard_errors[3].is_infinite(), "{fit:?}");
+        assert!(fit.evaluations < 40, "{} evaluations", fit.evaluations);
     }
 
     /// A bound that excludes the unconstrained optimum: the fit stops on
