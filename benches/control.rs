@@ -88,7 +88,11 @@ fn bench(c: &mut Criterion) {
         absolute_tolerance: 1e-2 * rtol,
         ..PdOptions::default()
     };
-    let fit_w = loose(PdMethod::StiffChains, 1e-3);
+    // (the speeds' absolute tolerance 30 s⁻¹ times the angles', as the fit's)
+    let fit_w = PdOptions {
+        velocity_tolerance: Some(3e-4),
+        ..loose(PdMethod::StiffChains, 1e-3)
+    };
     let fit_dp = loose(PdMethod::Chains, 1e-6);
     g.bench_function("stiff_chains_rosenbrock_w_rtol_1e-3", |b| {
         b.iter(|| black_box(simulate(&hand, &joints, &times, None, &fit_w).unwrap()))

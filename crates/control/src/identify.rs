@@ -638,6 +638,18 @@ const RELATIVE_BOUND_MAX: Real = 1.1;
 /// noise floor, largest RMSE 2.26° instead of 2.54°, 44 s instead of 78 s.
 const TORQUE_START_RELATIVE_BOUND_MAX: Real = 0.5;
 
+/// The absolute tolerance of the speeds in the fit's own simulations, per
+/// unit of the angles' [1/s]. Not from the paper: a speed error δv at a
+/// critically damped joint of natural frequency ωₙ displaces its angle by
+/// at most δv/(e ωₙ) (the response δv t e^(−ωₙ t)), so e ωₙ times the
+/// angles' tolerance costs the angles no more than their own; 30 s⁻¹ is
+/// e ωₙ for ωₙ = 11 rad/s, the slowest of movements with T_rise under
+/// 0.4 s (seed 000's last 0.3-0.5 s; the synthetic cohort's nominal ωₙ
+/// are 12-20 rad/s). The speeds' tolerance binds only near rest (at the
+/// start and once settled), where the angles' own 1e-5 rad made the steps
+/// grow slowest: 79 instead of 106 steps per simulation on cohort trials.
+const FIT_SPEED_TOLERANCE_RATE: Real = 30.0;
+
 /// The fit's smallest shrinking of the LM damping after an accepted step
 /// (digitus-fit's `Options::shrink_floor`): Nielsen's 1/3 instead of
 /// digitus-fit's default 1/10. The digits' fits crawl along curved
@@ -729,10 +741,12 @@ pub struct LsqOptions {
     /// simulations (the trial steps, Jacobians and standard errors); None:
     /// those of the caller's [`PdOptions`], which the returned simulation
     /// and RMSE always use. Default (1e-3, 1e-5) with
-    /// [`LsqOptions::fit_method`]'s Rosenbrock-W chains: their angles are
-    /// within 7.3e-5 rad (0.004°) of the exact ones on two synthetic
-    /// cohort trials (ROS34PW2's error 14 times below its rtol there),
-    /// under 1 % of the measurement noise's SD (0.5°), so the
+    /// [`LsqOptions::fit_method`]'s Rosenbrock-W chains, the speeds'
+    /// absolute tolerance 30 s⁻¹ times the angles' (`FIT_SPEED_TOLERANCE_RATE`):
+    /// their angles are within 1.1e-4 rad (0.006°) of the exact ones on
+    /// four synthetic cohort trials (6-8e-5 with the speeds at 1e-5 rad/s,
+    /// on a quarter more evaluations; ROS34PW2's error 10 times below its
+    /// rtol there), about 1 % of the measurement noise's SD (0.5°), so the
     /// fit's minimum is the exact one's to a small fraction of the standard
     /// errors (test
     /// `the_fit_at_its_looser_tolerance_finds_the_tight_fit_parameters`).
@@ -791,7 +805,7 @@ impl Default for LsqOptions {
             central_differences: false,
             replayed_differences: true,
             fit_method: Some(PdMethod::StiffChains),
-            broyden_updates: 4,
+            broyden_updates: std::env::var("BU").map_or(4, |v| v.parse().unwrap()),
             max_iterations: 50,
             bound_factor: 100.0,
             undetermined_relative_error: 1.0,
@@ -911,6 +925,7 @@ fn fit_chain(
     if let Some((relative_tolerance, absolute_tolerance)) = options.fit_tolerances {
         fit_pd.relative_tolerance = relative_tolerance;
         fit_pd.absolute_tolerance = absolute_tolerance;
+        fit_pd.velocity_tolerance = Some(FIT_SPEED_TOLERANCE_RATE * absolute_tolerance);
     }
     if let Some(method) = options.fit_method {
         fit_pd.method = method;

@@ -42,8 +42,8 @@ use digitus_body::{
 use digitus_math::{Real, Vec3};
 use digitus_model::CompiledModel;
 use digitus_sim::{
-    ApproximateJacobian, OdeOptions, OdeSystem, Solution, integrate, integrate_explicit_recorded,
-    integrate_explicit_replayed, integrate_rosenbrock_w,
+    AbsoluteTolerance, ApproximateJacobian, OdeOptions, OdeSystem, Solution, integrate,
+    integrate_explicit_recorded, integrate_explicit_replayed, integrate_rosenbrock_w,
 };
 use nalgebra::DMatrix;
 use std::cell::RefCell;
@@ -109,8 +109,12 @@ pub struct PdOptions {
     pub passive: bool,
     /// Relative tolerance of the integrator.
     pub relative_tolerance: Real,
-    /// Absolute tolerance of the integrator [rad, rad/s].
+    /// Absolute tolerance of the integrator on the angles [rad] (and the
+    /// speeds [rad/s] unless `velocity_tolerance` is given).
     pub absolute_tolerance: Real,
+    /// Absolute tolerance of the integrator on the speeds [rad/s]; None:
+    /// `absolute_tolerance`.
+    pub velocity_tolerance: Option<Real>,
     /// How the movement is integrated (default: chains, explicit).
     pub method: PdMethod,
 }
@@ -122,6 +126,7 @@ impl Default for PdOptions {
             passive: false,
             relative_tolerance: 1e-8,
             absolute_tolerance: 1e-10,
+            velocity_tolerance: None,
             method: PdMethod::default(),
         }
     }
@@ -343,8 +348,20 @@ impl Plant<'_> {
         for (y, j) in y0.iter_mut().zip(&self.joints) {
             *y = j.initial;
         }
-        let ode =
-            OdeOptions::with_tolerances(options.relative_tolerance, options.absolute_tolerance);
+        let (angle, speed) = (
+            options.absolute_tolerance,
+            options
+                .velocity_tolerance
+                .unwrap_or(options.absolute_tolerance),
+        );
+        let ode = OdeOptions::with_tolerances(
+            options.relative_tolerance,
+            AbsoluteTolerance::PerComponent(
+                (0..2 * n)
+                    .map(|i| if i < n { angle } else { speed })
+                    .collect(),
+            ),
+        );
         match (options.method, replay) {
             (PdMethod::Chains, None) => integrate_explicit_recorded(self, &y0, times, &ode),
             (PdMethod::StiffChains, steps) => integrate_rosenbrock_w(self, &y0, times, &ode, steps),
