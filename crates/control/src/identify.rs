@@ -805,7 +805,7 @@ impl Default for LsqOptions {
             central_differences: false,
             replayed_differences: true,
             fit_method: Some(PdMethod::StiffChains),
-            broyden_updates: std::env::var("BU").map_or(4, |v| v.parse().unwrap()),
+            broyden_updates: 4,
             max_iterations: 50,
             bound_factor: 100.0,
             undetermined_relative_error: 1.0,
