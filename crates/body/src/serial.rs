@@ -521,6 +521,46 @@ impl SerialChain {
         self.dynamics(q, qdot, tau, gravity_g, qddot, Some(mass))
     }
 
+    /// The generalised forces τ = M(q) q̈ + b(q, q̇) [N m] of the free
+    /// coordinates, in the order they were given, into `tau`, at their
+    /// angles `q` [rad], speeds `qdot` [rad/s] and accelerations `qddot`
+    /// [rad/s²], gravity `gravity_g` [m/s²] in the root frame: the inverse
+    /// of [`SerialChain::forward_dynamics`].
+    ///
+    /// # Errors
+    /// [`BodyError::Dimension`] for inputs of the wrong length,
+    /// [`BodyError::NonFinite`] for a non-finite result.
+    pub fn inverse_dynamics(
+        &self,
+        q: &[Real],
+        qdot: &[Real],
+        qddot: &[Real],
+        gravity_g: &Vec3,
+        tau: &mut [Real],
+    ) -> Result<(), BodyError> {
+        self.check_lengths(&[
+            ("q", q.len()),
+            ("qdot", qdot.len()),
+            ("qddot", qddot.len()),
+            ("tau", tau.len()),
+        ])?;
+        let mut mm = [[0.0; MAX_LINKS]; MAX_LINKS];
+        let bias = self.bias_and_mass(q, qdot, gravity_g, &mut mm);
+        for (i, li) in self.links.iter().enumerate() {
+            // M from its lower triangle, in link order
+            let t = self.links.iter().enumerate().fold(bias[i], |t, (k, lk)| {
+                t + if k <= i { mm[i][k] } else { mm[k][i] } * qddot[lk.coordinate]
+            });
+            if !t.is_finite() {
+                return Err(BodyError::NonFinite {
+                    what: format!("the generalised forces of {}", self.names),
+                });
+            }
+            tau[li.coordinate] = t;
+        }
+        Ok(())
+    }
+
     /// [`SerialChain::forward_dynamics`], M into `mass` when given.
     fn dynamics(
         &self,
@@ -728,10 +768,14 @@ mod tests {
     #[test]
     fn the_chain_agrees_with_the_tree_dynamics() {
         for planar in [false, true] {
-            let (worst, worst_mass) = chain_against_tree(planar);
+            let (worst, worst_mass, worst_tau) = chain_against_tree(planar);
             assert!(
                 worst < 1e-10,
                 "planar {planar}: largest relative difference {worst:e}"
+            );
+            assert!(
+                worst_tau < 1e-12,
+                "planar {planar}: inverse dynamics: {worst_tau:e}"
             );
             assert!(
                 worst_mass < 1e-12,
@@ -741,15 +785,17 @@ mod tests {
     }
 
     /// The largest relative differences of q̈ and M between the chain of
-    /// [`skeleton`] and the tree, over 20 postures.
-    fn chain_against_tree(planar: bool) -> (Real, Real) {
+    /// [`skeleton`] and the tree, over 20 postures, and of the chain's
+    /// inverse dynamics at the tree's q̈ from the forces that drove it
+    /// (relative to the largest).
+    fn chain_against_tree(planar: bool) -> (Real, Real, Real) {
         let sk = skeleton(planar);
         let c = |n: &str| sk.coordinate(n).unwrap_or_else(|| panic!("{n}"));
         // out of tree order: the results come back in this order
         let free = [c("flex3"), c("flex1"), c("flex2")];
         let held = [c("abd1"), c("side")];
         let g = Vec3::new(0.5, -9.81, 1.2);
-        let (mut worst, mut worst_mass): (Real, Real) = (0.0, 0.0);
+        let (mut worst, mut worst_mass, mut worst_tau): (Real, Real, Real) = (0.0, 0.0, 0.0);
         for k in 0..20 {
             let x = k as Real;
             let mut q = vec![0.0; 5];
@@ -782,6 +828,15 @@ mod tests {
                 let expected = tree.qddot[f.0];
                 worst = worst.max((qdd[i] - expected).abs() / expected.abs().max(1.0));
             }
+            let tree_qdd: Vec<Real> = free.iter().map(|f| tree.qddot[f.0]).collect();
+            let mut ti = [0.0; 3];
+            chain
+                .inverse_dynamics(&qf, &uf, &tree_qdd, &g, &mut ti)
+                .unwrap_or_else(|e| panic!("{e}"));
+            let largest = tf.iter().fold(0.0, |m: Real, t| m.max(t.abs()));
+            for (t, e) in ti.iter().zip(&tf) {
+                worst_tau = worst_tau.max((t - e).abs() / largest);
+            }
             // the tree's mass matrix with the held coordinates' rows and
             // columns struck out
             let m = sk.mass_matrix(&sk.poses(&q).unwrap_or_else(|e| panic!("{e}")));
@@ -793,7 +848,7 @@ mod tests {
                 }
             }
         }
-        (worst, worst_mass)
+        (worst, worst_mass, worst_tau)
     }
 
     #[test]

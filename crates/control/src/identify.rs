@@ -14,6 +14,7 @@
 use crate::ControlError;
 use crate::descriptors::{Descriptors, descriptors, rmse};
 use crate::pd::{Grasp, JointControl, PdMethod, PdOptions, Schedule, simulate, simulate_on};
+use digitus_body::CoordinateIndex;
 use digitus_fit::{Options, Problem, levenberg_marquardt, standard_errors};
 use digitus_math::Real;
 use digitus_model::CompiledModel;
@@ -200,7 +201,8 @@ const UNCLAMPED_FRACTION: Real = 0.8;
 /// A start from the joint torques: the measured angles low-passed (when
 /// sampled uniformly above 30 Hz; mirrored about the start, at rest) and
 /// differentiated, the torques that produce them by the inverse dynamics
-/// of the held skeleton (gravity and passive forces as in `pd`), then per
+/// of the held skeleton (gravity and passive forces as in `pd`; by each
+/// digit's serial chain when there are no passive forces), then per
 /// joint Mᵐᵃˣ = the plateau of eq. 2 (the median |τ| of the samples above
 /// half the largest) and Kᵖ, Kᵈ by linear least squares of eq. 1,
 /// τ = −Kᵖ (θ − θᶠ) − Kᵈ θ̇, on the samples below 0.8 Mᵐᵃˣ. Unlike
@@ -231,7 +233,6 @@ fn torque_regression(
     filter: bool,
 ) -> Result<Vec<Real>, ControlError> {
     let fallback = descriptor_estimate(model, measured, base)?;
-    let sk = &model.skeleton;
     let times = &measured.times;
     let steps: Vec<Real> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let uniform = steps
@@ -266,37 +267,7 @@ fn torque_regression(
             .map_err(|e| ControlError::Input(format!("joint '{name}': {e}")))?;
         kin.push((s, v, acc));
     }
-    let gravity = if pd.gravity {
-        model.gravity
-    } else {
-        digitus_math::Vec3::zeros()
-    };
-    let n = measured.names.len();
-    let mut tau = vec![Vec::with_capacity(times.len()); n];
-    for i in 0..times.len() {
-        let mut q = q0.clone();
-        let mut u = vec![0.0; q.len()];
-        let mut a = vec![0.0; q.len()];
-        for (k, &c) in idx.iter().enumerate() {
-            q[c] = kin[k].0[i];
-            u[c] = kin[k].1[i];
-            a[c] = kin[k].2[i];
-        }
-        let mut t = sk
-            .inverse_dynamics(&q, &u, &a, &gravity, &[])
-            .map_err(|e| ControlError::Input(format!("sample {i}: {e}")))?;
-        if pd.passive {
-            let passive = model
-                .passive_forces(&q, &u)
-                .map_err(|e| ControlError::Input(format!("sample {i}: {e}")))?;
-            for (t, p) in t.iter_mut().zip(passive) {
-                *t -= p;
-            }
-        }
-        for (k, &c) in idx.iter().enumerate() {
-            tau[k].push(t[c]);
-        }
-    }
+    let tau = joint_torques(model, &q0, &idx, &kin, pd)?;
     let controls = measured.controls(&fallback);
     let mut p = fallback.clone();
     for (k, j) in controls.iter().enumerate() {
@@ -332,6 +303,88 @@ fn torque_regression(
         }
     }
     Ok(p)
+}
+
+/// The measured joints' generalised forces [joint][sample] [N m] at the
+/// angles, speeds and accelerations `kin` (per joint), every other
+/// coordinate held at `q0`: by each independent chain's
+/// [`digitus_body::SerialChain`] (a digit: a few hundred flops per sample)
+/// when there are no passive forces and the joints split into such
+/// chains, else by the held skeleton's inverse dynamics (the passive
+/// forces subtracted: the controller's part).
+fn joint_torques(
+    model: &CompiledModel,
+    q0: &[Real],
+    idx: &[usize],
+    kin: &[(Vec<Real>, Vec<Real>, Vec<Real>)],
+    pd: &PdOptions,
+) -> Result<Vec<Vec<Real>>, ControlError> {
+    let sk = &model.skeleton;
+    let gravity = if pd.gravity {
+        model.gravity
+    } else {
+        digitus_math::Vec3::zeros()
+    };
+    let samples = kin.first().map_or(0, |k| k.0.len());
+    let mut tau = vec![vec![0.0; samples]; idx.len()];
+    let sample_error =
+        |i: usize, e: &dyn std::fmt::Display| ControlError::Input(format!("sample {i}: {e}"));
+    let controlled: Vec<CoordinateIndex> = idx.iter().map(|&c| CoordinateIndex(c)).collect();
+    let serial = (!pd.passive)
+        .then(|| crate::chain::chains(sk, &controlled))
+        .flatten()
+        .and_then(|chains| {
+            chains
+                .into_iter()
+                .map(|chain| {
+                    let serial = chain
+                        .skeleton
+                        .serial_chain(&chain.local(q0), &chain.controlled)?;
+                    let g = chain.gravity(sk, q0, &gravity).ok()?;
+                    Some((serial, g, chain.joints))
+                })
+                .collect::<Option<Vec<_>>>()
+        });
+    if let Some(chains) = serial {
+        for (chain, g, joints) in &chains {
+            let n = joints.len();
+            let (mut q, mut u, mut a, mut t) =
+                (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            for i in 0..samples {
+                for (l, &k) in joints.iter().enumerate() {
+                    (q[l], u[l], a[l]) = (kin[k].0[i], kin[k].1[i], kin[k].2[i]);
+                }
+                chain
+                    .inverse_dynamics(&q, &u, &a, g, &mut t)
+                    .map_err(|e| sample_error(i, &e))?;
+                for (l, &k) in joints.iter().enumerate() {
+                    tau[k][i] = t[l];
+                }
+            }
+        }
+        return Ok(tau);
+    }
+    let (mut q, mut u, mut a) = (q0.to_vec(), vec![0.0; q0.len()], vec![0.0; q0.len()]);
+    for i in 0..samples {
+        for (k, &c) in idx.iter().enumerate() {
+            (q[c], u[c], a[c]) = (kin[k].0[i], kin[k].1[i], kin[k].2[i]);
+        }
+        let mut t = sk
+            .inverse_dynamics(&q, &u, &a, &gravity, &[])
+            .map_err(|e| sample_error(i, &e))?;
+        if pd.passive {
+            let passive = model
+                .passive_forces(&q, &u)
+                .map_err(|e| sample_error(i, &e))?;
+            for (t, p) in t.iter_mut().zip(passive) {
+                *t -= p;
+            }
+        }
+        for (k, &c) in idx.iter().enumerate() {
+            tau[k][i] = t[c];
+        }
+    }
+    Ok(tau)
 }
 
 /// Settings of [`paper_search`] (seed 000 §2.4, Fig. 2).
@@ -1136,6 +1189,64 @@ mod tests {
             ..measured
         };
         assert_eq!(noise_floor(&short), None);
+    }
+
+    /// The torques by the digits' serial chains against the whole hand's
+    /// inverse dynamics (every other coordinate held), with gravity, for
+    /// two digits at once on a moving posture.
+    #[test]
+    fn the_chains_torques_are_the_held_skeletons() {
+        let model = digitus_model::hand::default_hand()
+            .compile()
+            .unwrap_or_else(|e| panic!("{e}"));
+        let sk = &model.skeleton;
+        let names = [
+            "mcp2_flex",
+            "pip2_flex",
+            "dip2_flex",
+            "mcp4_flex",
+            "pip4_flex",
+        ];
+        let idx: Vec<usize> = names
+            .iter()
+            .map(|n| model.coordinate(n).map(|c| c.index()))
+            .collect::<Result<_, _>>()
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut q0 = sk.default_q();
+        q0[model
+            .coordinate("wrist_flex")
+            .unwrap_or_else(|e| panic!("{e}"))
+            .index()] = 0.4;
+        let samples = 7;
+        let wave = |k: usize, f: Real| -> Vec<Real> {
+            (0..samples)
+                .map(|i| f * (0.3 * i as Real + k as Real).sin())
+                .collect()
+        };
+        let kin: Vec<_> = (0..names.len())
+            .map(|k| (wave(k, 0.6), wave(k + 1, 4.0), wave(k + 2, 90.0)))
+            .collect();
+        assert!(model.gravity.norm() > 9.0, "{}", model.gravity);
+        let pd = PdOptions {
+            gravity: true,
+            ..PdOptions::default()
+        };
+        let tau = joint_torques(&model, &q0, &idx, &kin, &pd).unwrap_or_else(|e| panic!("{e}"));
+        let mut worst: Real = 0.0;
+        for i in 0..samples {
+            let (mut q, mut u, mut a) = (q0.clone(), vec![0.0; q0.len()], vec![0.0; q0.len()]);
+            for (k, &c) in idx.iter().enumerate() {
+                (q[c], u[c], a[c]) = (kin[k].0[i], kin[k].1[i], kin[k].2[i]);
+            }
+            let t = sk
+                .inverse_dynamics(&q, &u, &a, &model.gravity, &[])
+                .unwrap_or_else(|e| panic!("{e}"));
+            let scale = idx.iter().fold(0.0, |m: Real, &c| m.max(t[c].abs()));
+            for (k, &c) in idx.iter().enumerate() {
+                worst = worst.max((tau[k][i] - t[c]).abs() / scale);
+            }
+        }
+        assert!(worst < 1e-10, "largest relative difference {worst:e}");
     }
 
     #[test]
