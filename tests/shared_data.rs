@@ -643,9 +643,11 @@ fn the_grasp_cohort_is_identified_to_its_noise_floor() {
         "lsq over the floor: {}",
         lsq["rmse_over_floor"]
     );
+    // 36 of 36 measured (30 before the LM's scaling was kept from
+    // shrinking, docs/identification.md item 6)
     let at_floor = lsq["joints_at_floor"].as_u64().unwrap_or(0);
     assert!(
-        at_floor * 3 >= 2 * joints,
+        at_floor * 10 >= 9 * joints,
         "{at_floor} of {joints} at the floor"
     );
     assert!(
@@ -653,11 +655,12 @@ fn the_grasp_cohort_is_identified_to_its_noise_floor() {
         "paper over the floor: {}",
         paper["rmse_over_floor"]
     );
-    // the fit's gains near the truth: median relative errors below 25 %
+    // the fit's gains near the truth: median relative errors below 10 %
+    // (4.5, 7.6 and 2.6 % measured; the search's 40-54 %)
     for p in ["kp", "kd", "m_max"] {
         let e = lsq["relative_error_abs"][p]["median"]
             .as_f64()
             .unwrap_or(f64::NAN);
-        assert!(e < 0.25, "{p}: {e}");
+        assert!(e < 0.10, "{p}: {e}");
     }
 }
