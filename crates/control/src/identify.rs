@@ -524,12 +524,13 @@ fn joint_rmse(grasp: &Grasp, measured: &Measured) -> Result<Vec<Real>, ControlEr
         .collect()
 }
 
-/// (variables, residuals, relative_bound, steps) of the last simulation.
-type LastResiduals = (Vec<Real>, Vec<Real>, bool, Schedule);
+/// (variables, residuals, steps) of the last simulation.
+type LastResiduals = (Vec<Real>, Vec<Real>, Schedule);
 
-/// The angle residuals as a least-squares problem in log-parameters
-/// (every parameter positive; relative finite-difference steps), the
-/// torque bound optionally relative to the initial PD torque.
+/// The angle residuals as a least-squares problem in the variables
+/// log Kᵖ, log Kᵈ, log(Mᵐᵃˣ/(Kᵖ |θᶠ − θ⁰|)) per joint (every parameter
+/// positive; relative finite-difference steps; the bound relative to the
+/// initial PD torque).
 struct AngleFit<'a> {
     model: &'a CompiledModel,
     measured: &'a Measured,
@@ -539,9 +540,6 @@ struct AngleFit<'a> {
     central: bool,
     /// Finite differences on the nominal simulation's steps.
     replay: bool,
-    /// Variables log Kᵖ, log Kᵈ, log(Mᵐᵃˣ/(Kᵖ |θᶠ − θ⁰|)) (the bound
-    /// relative to the initial PD torque) instead of the three logarithms.
-    relative_bound: bool,
     simulations: std::cell::Cell<usize>,
     /// The last residuals simulated.
     last: std::cell::RefCell<Option<LastResiduals>>,
@@ -551,10 +549,8 @@ impl AngleFit<'_> {
     /// The parameters (Kᵖ, Kᵈ, Mᵐᵃˣ per joint) at the fit's variables.
     fn parameters(&self, x: &[Real]) -> Vec<Real> {
         let mut p: Vec<Real> = x.iter().map(|v| v.exp()).collect();
-        if self.relative_bound {
-            for (k, d) in self.displacements().into_iter().enumerate() {
-                p[3 * k + 2] *= p[3 * k] * d;
-            }
+        for (k, d) in self.displacements().into_iter().enumerate() {
+            p[3 * k + 2] *= p[3 * k] * d;
         }
         p
     }
@@ -562,10 +558,8 @@ impl AngleFit<'_> {
     /// The fit's variables at the parameters.
     fn variables(&self, p: &[Real]) -> Vec<Real> {
         let mut x: Vec<Real> = p.iter().map(|v| v.ln()).collect();
-        if self.relative_bound {
-            for (k, d) in self.displacements().into_iter().enumerate() {
-                x[3 * k + 2] -= (p[3 * k] * d).ln();
-            }
+        for (k, d) in self.displacements().into_iter().enumerate() {
+            x[3 * k + 2] -= (p[3 * k] * d).ln();
         }
         x
     }
@@ -583,16 +577,14 @@ impl AngleFit<'_> {
     fn residuals(&self, x: &[Real], r: &mut [Real]) -> Result<Schedule, String> {
         // the solver asks for the residuals of an accepted trial again with
         // its Jacobian: the last simulation is kept
-        if let Some((last_x, last_r, relative, steps)) = self.last.borrow().as_ref()
+        if let Some((last_x, last_r, steps)) = self.last.borrow().as_ref()
             && last_x == x
-            && *relative == self.relative_bound
         {
             r.copy_from_slice(last_r);
             return Ok(steps.clone());
         }
         let steps = self.simulate_residuals(x, r, None)?;
-        *self.last.borrow_mut() =
-            Some((x.to_vec(), r.to_vec(), self.relative_bound, steps.clone()));
+        *self.last.borrow_mut() = Some((x.to_vec(), r.to_vec(), steps.clone()));
         Ok(steps)
     }
 
@@ -984,7 +976,12 @@ fn fit_chain(
         fit_pd.method = method;
     }
     let pd = &fit_pd;
-    let mut problem = AngleFit {
+    // the fit's variables: the bound relative to the initial PD torque
+    // Kᵖ|θᶠ − θ⁰|, the largest the controller asks for in a flexion, and
+    // kept below 1.1 times it: above it the bound never binds and its
+    // direction is flat (in plain log-parameters a noisy 3-joint fit
+    // drifted there and stopped with the bounds far off)
+    let problem = AngleFit {
         model,
         measured,
         base,
@@ -992,16 +989,9 @@ fn fit_chain(
         step: options.step,
         central: options.central_differences,
         replay: options.replayed_differences,
-        relative_bound: false,
         simulations: std::cell::Cell::new(0),
         last: std::cell::RefCell::new(None),
     };
-    // the fit's variables: the bound relative to the initial PD torque
-    // Kᵖ|θᶠ − θ⁰|, the largest the controller asks for in a flexion, and
-    // kept below 1.1 times it: above it the bound never binds and its
-    // direction is flat (in plain log-parameters a noisy 3-joint fit
-    // drifted there and stopped with the bounds far off)
-    problem.relative_bound = true;
     let x_given = problem.variables(start);
     let width = options.bound_factor.max(1.0).ln();
     let mut lower: Vec<Real> = x_given.iter().map(|v| v - width).collect();
@@ -1016,7 +1006,7 @@ fn fit_chain(
         max_iterations: iterations,
         gradient_tolerance: 1e-14,
         step_tolerance: 1e-10,
-        cost_tolerance: STATIONARY_VARIANCE_SHARE / (m - n).max(1) as Real,
+        cost_tolerance: STATIONARY_VARIANCE_SHARE / m.saturating_sub(n).max(1) as Real,
         shrink_floor: LAMBDA_SHRINK_FLOOR,
         broyden_updates: options.broyden_updates,
     };

@@ -621,8 +621,8 @@ mod tests {
         }
         for (a, b) in updated.standard_errors.iter().zip(&fresh.standard_errors) {
             assert!(*b > 1e-4, "{b}");
-            // 1.4e-8 measured (1e-9 before D was kept from shrinking); an
-            // updated Jacobian at the end gave 2-4e-7
+            // 1.4e-8 measured (1e-9 before D was kept from shrinking; an
+            // updated Jacobian at the end gave 2-4e-7 with that earlier D)
             assert!((a - b).abs() <= 5e-8 * b, "{a} vs {b}");
         }
     }
