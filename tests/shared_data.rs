@@ -656,7 +656,7 @@ fn the_grasp_cohort_is_identified_to_its_noise_floor() {
         paper["rmse_over_floor"]
     );
     // the fit's gains near the truth: median relative errors below 10 %
-    // (4.5, 7.6 and 2.6 % measured; the search's 40-54 %)
+    // (4.6, 7.6 and 2.7 % measured; the search's 40-54 %)
     for p in ["kp", "kd", "m_max"] {
         let e = lsq["relative_error_abs"][p]["median"]
             .as_f64()
